@@ -1,0 +1,33 @@
+"""Coupled vehicle–bridge dynamics for fatigue (Zhang & Yuan 2014, section 2).
+
+FE grillage bridge with modal reduction, 3-D multi-DOF trucks, random road
+roughness plus bumps, tyre lift-off, fixed-step RK4 over batches of crossings,
+stress at fatigue details, rainflow cycles and the equivalent stress range.
+"""
+
+from .bridge import Beam, DetailSpec, GirderBridge
+from .config import Scenario, load_scenario, scenario_from_mapping
+from .crossing import Crossing
+from .cycles import CycleOptions, equivalent_stress_range, rainflow_cycles
+from .errors import (
+    BridgeLifeError,
+    ConfigError,
+    ConvergenceWarning,
+    ExtrapolationWarning,
+    InputError,
+    TimeStepWarning,
+)
+from .road import ROAD_CLASSES, Bump, RoadProfile, phi_n0_of_class, road_class_of
+from .section import CompositeSection, Plate, PlateGirder, composite_section
+from .solver import SolverOptions, default_dt, simulate, simulate_batch
+from .vehicles import HS20Truck, MovingForce, SprungMass, TwoAxleTruck, VehicleModel
+
+__all__ = [
+    "Beam", "GirderBridge", "DetailSpec", "Scenario", "load_scenario", "scenario_from_mapping",
+    "Crossing", "CycleOptions", "equivalent_stress_range", "rainflow_cycles",
+    "BridgeLifeError", "ConfigError", "ConvergenceWarning", "ExtrapolationWarning", "InputError",
+    "TimeStepWarning", "ROAD_CLASSES", "Bump", "RoadProfile", "phi_n0_of_class", "road_class_of",
+    "CompositeSection", "Plate", "PlateGirder", "composite_section", "SolverOptions", "default_dt",
+    "simulate", "simulate_batch", "HS20Truck", "MovingForce", "SprungMass", "TwoAxleTruck",
+    "VehicleModel",
+]

@@ -1,0 +1,263 @@
+"""Scenario files (TOML) for the physics stage, read into validated frozen dataclasses.
+
+Every table has a fixed set of keys: an unknown key or a value of the wrong
+type is a :class:`~physics.errors.ConfigError` naming the file section, the
+key and the value, never silently ignored. Later stages (deterioration,
+traffic, DOE, reliability) add their own sections; :func:`load_scenario`
+accepts exactly the sections that are registered in ``SECTIONS``.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from ._validate import positive
+from .bridge import DetailSpec, GirderBridge
+from .cycles import CycleOptions
+from .errors import ConfigError, InputError
+from .road import Bump, RoadProfile, _norm_class
+from .section import Plate, PlateGirder
+from .solver import SolverOptions
+from .vehicles import VEHICLES, VehicleModel, vehicle_from_name
+
+__all__ = ["BridgeConfig", "RoadConfig", "SimulationConfig", "VehicleConfig", "Scenario",
+           "load_scenario", "scenario_from_mapping"]
+
+_NUM = (int, float)
+
+
+def _check(table: Any, section: str, schema: dict[str, tuple]) -> dict:
+    if not isinstance(table, dict):
+        raise ConfigError(f"[{section}] must be a table, got {table!r}")
+    unknown = sorted(set(table) - set(schema))
+    if unknown:
+        raise ConfigError(f"[{section}] unknown key(s) {unknown}; allowed: {sorted(schema)}")
+    for k, v in table.items():
+        types = schema[k]
+        if isinstance(v, bool) and bool not in types:
+            raise ConfigError(f"[{section}] {k} must be {types}, got {v!r}")
+        if not isinstance(v, types):
+            names = "/".join(t.__name__ for t in types)
+            raise ConfigError(f"[{section}] {k} must be {names}, got {v!r}")
+    return table
+
+
+def _wrap(section: str, fn, *args, **kw):
+    try:
+        return fn(*args, **kw)
+    except ConfigError:
+        raise
+    except InputError as e:
+        raise ConfigError(f"[{section}] {e}") from None
+
+
+_PLATE = {"width_m": _NUM, "thickness_m": _NUM}
+
+
+@dataclass(frozen=True)
+class BridgeConfig:
+    """The ``[bridge]`` table: :class:`GirderBridge` keyword arguments."""
+
+    values: dict = field(default_factory=dict)
+
+    _SCALARS = {
+        "span_m": _NUM, "n_girders": (int,), "girder_spacing_m": _NUM, "overhang_m": _NUM,
+        "deck_thickness_m": _NUM, "deck_e_pa": _NUM, "deck_density_kg_m3": _NUM,
+        "deck_poisson": _NUM, "steel_e_pa": _NUM, "steel_density_kg_m3": _NUM,
+        "steel_poisson": _NUM, "damping_ratio": _NUM, "cutoff_hz": _NUM, "min_modes": (int,),
+        "n_modes": (int,), "n_elements": (int,), "n_lanes": (int,), "lane_width_m": _NUM,
+        "girder": (dict,), "details": (list,),
+    }
+
+    @classmethod
+    def from_mapping(cls, table: dict) -> BridgeConfig:
+        t = dict(_check(table, "bridge", cls._SCALARS))
+        if "girder" in t:
+            g = _check(t["girder"], "bridge.girder",
+                       {"top_flange": (dict,), "web": (dict,), "bottom_flange": (dict,)})
+            base = GirderBridge().girder
+            plates = {}
+            for name in ("top_flange", "web", "bottom_flange"):
+                old = getattr(base, name)
+                p = _check(g.get(name, {}), f"bridge.girder.{name}", _PLATE)
+                plates[name] = _wrap(f"bridge.girder.{name}", Plate,
+                                     float(p.get("width_m", old.width_m)),
+                                     float(p.get("thickness_m", old.thickness_m)), name)
+            t["girder"] = PlateGirder(**plates)
+        if "details" in t:
+            dets = []
+            for j, d in enumerate(t["details"]):
+                d = _check(d, f"bridge.details[{j}]", {"name": (str,), "girder": (int, str),
+                           "x_m": _NUM, "fibre": (str,), "category": (str,)})
+                if isinstance(d.get("girder"), str) and d["girder"] != "most_loaded":
+                    raise ConfigError(f"[bridge.details[{j}]] girder must be an index or "
+                                      f"'most_loaded', got {d['girder']!r}")
+                dets.append(_wrap(f"bridge.details[{j}]", DetailSpec, **d))
+            if not dets:
+                raise ConfigError("[bridge] details must list at least one detail")
+            t["details"] = tuple(dets)
+        cfg = cls(t)
+        cfg.build()  # validate now, with the section named
+        return cfg
+
+    def build(self, **overrides) -> GirderBridge:
+        return _wrap("bridge", GirderBridge, **{**self.values, **overrides})
+
+
+@dataclass(frozen=True)
+class RoadConfig:
+    """The ``[road]`` table (and its ``[road.bump]``)."""
+
+    road_class: str = "good"
+    phi_n0: float | None = None
+    n_min: float = 0.01
+    n_max: float = 3.0
+    coherence: float = 1.0
+    bump_height_m: float = 0.0
+    bump_length_m: float = 0.5
+    bump_at: str = "entrance"
+
+    @classmethod
+    def from_mapping(cls, table: dict) -> RoadConfig:
+        t = dict(_check(table, "road", {"road_class": (str,), "phi_n0": _NUM, "n_min": _NUM,
+                                         "n_max": _NUM, "coherence": _NUM, "bump": (dict,)}))
+        bump = _check(t.pop("bump", {}), "road.bump",
+                      {"height_m": _NUM, "length_m": _NUM, "at": (str,)})
+        kw = {k: (float(v) if isinstance(v, _NUM) else v) for k, v in t.items()}
+        if "road_class" in kw:
+            _wrap("road", _norm_class, kw["road_class"])
+        if bump.get("at", "entrance") not in ("entrance", "both"):
+            raise ConfigError(f"[road.bump] at must be 'entrance' or 'both', got {bump['at']!r}")
+        cfg = cls(**kw, bump_height_m=float(bump.get("height_m", 0.0)),
+                  bump_length_m=float(bump.get("length_m", 0.5)), bump_at=bump.get("at", "entrance"))
+        cfg.profile(span_m=1.0)
+        return cfg
+
+    def profile(self, *, span_m: float, road_class: str | None = None, phi_n0: float | None = None,
+                bump_height_m: float | None = None, seed: int | None = None) -> RoadProfile:
+        """The road profile, with optional overrides (e.g. from the command line)."""
+        if phi_n0 is None:
+            if road_class is not None:
+                phi_n0 = RoadProfile.from_class(road_class).phi_n0
+            elif self.phi_n0 is not None:
+                phi_n0 = self.phi_n0
+            else:
+                phi_n0 = RoadProfile.from_class(self.road_class).phi_n0
+        h = self.bump_height_m if bump_height_m is None else bump_height_m
+        bumps = ()
+        if h != 0.0:
+            bumps = (_wrap("road.bump", Bump, 0.0, h, self.bump_length_m),)
+            if self.bump_at == "both":
+                bumps += (Bump(span_m - self.bump_length_m, h, self.bump_length_m),)
+        return _wrap("road", RoadProfile, phi_n0=phi_n0, n_min=self.n_min, n_max=self.n_max,
+                     coherence=self.coherence, bumps=bumps, seed=seed)
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """The ``[vehicle]`` table: default vehicle and per-vehicle parameter overrides."""
+
+    default: str = "hs20"
+    overrides: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_mapping(cls, table: dict) -> VehicleConfig:
+        schema = {"default": (str,), **{k: (dict,) for k in VEHICLES}}
+        t = _check(table, "vehicle", schema)
+        cfg = cls(t.get("default", "hs20"), {k: v for k, v in t.items() if k != "default"})
+        _wrap("vehicle", vehicle_from_name, cfg.default)
+        for k in cfg.overrides:
+            cfg.build(k)
+        return cfg
+
+    def build(self, name: str | None = None) -> VehicleModel:
+        key = (name or self.default).strip().lower().replace("-", "_")
+        return _wrap(f"vehicle.{key}", vehicle_from_name, key, **self.overrides.get(key, {}))
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """The ``[simulation]`` table: solver options plus default speed and lane."""
+
+    speed_mps: float = 20.0
+    lane: int = 0
+    lateral_offset_m: float = 0.0
+    solver: SolverOptions = field(default_factory=SolverOptions)
+
+    @classmethod
+    def from_mapping(cls, table: dict) -> SimulationConfig:
+        t = dict(_check(table, "simulation", {
+            "speed_mps": _NUM, "lane": (int,), "lateral_offset_m": _NUM, "dt_s": _NUM,
+            "points_per_period": _NUM, "approach_m": _NUM, "tail_s": _NUM, "road_dx_m": _NUM,
+            "record_every": (int,)}))
+        solver = {}
+        for k in ("points_per_period", "approach_m", "tail_s", "road_dx_m", "record_every"):
+            if k in t:
+                solver[k] = t.pop(k)
+        if "dt_s" in t:
+            solver["dt"] = float(t.pop("dt_s"))
+        opts = _wrap("simulation", SolverOptions, **solver)
+        if "speed_mps" in t:
+            _wrap("simulation", positive, "speed_mps", t["speed_mps"], "m/s")
+        return cls(**t, solver=opts)
+
+
+def _cycles(table: dict) -> CycleOptions:
+    t = _check(table, "cycles", {"m": _NUM, "half_cycles": (str,), "cutoff_mpa": _NUM,
+                                 "cutoff_fraction": _NUM})
+    return _wrap("cycles", CycleOptions, **t)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A whole scenario file."""
+
+    bridge: BridgeConfig = field(default_factory=BridgeConfig)
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    road: RoadConfig = field(default_factory=RoadConfig)
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    cycles: CycleOptions = field(default_factory=CycleOptions)
+    source: str = "<defaults>"
+
+    def build_bridge(self) -> GirderBridge:
+        return self.bridge.build()
+
+
+SECTIONS = {
+    "bridge": BridgeConfig.from_mapping,
+    "vehicle": VehicleConfig.from_mapping,
+    "road": RoadConfig.from_mapping,
+    "simulation": SimulationConfig.from_mapping,
+    "cycles": _cycles,
+}
+
+
+def scenario_from_mapping(data: dict, source: str = "<mapping>") -> Scenario:
+    unknown = sorted(set(data) - set(SECTIONS) - {"meta"})
+    if unknown:
+        raise ConfigError(f"{source}: unknown section(s) {unknown}; allowed: {sorted(SECTIONS)}")
+    kw = {name: SECTIONS[name](data[name]) for name in SECTIONS if name in data}
+    return Scenario(**kw, source=source)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file.
+
+    Raises
+    ------
+    ConfigError
+        If the file is missing, is not valid TOML, or has unknown keys or bad values.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as e:
+        raise ConfigError(f"cannot read scenario file {str(p)!r}: {e.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{p}: not valid TOML: {e}") from None
+    return scenario_from_mapping(data, source=str(p))

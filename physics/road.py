@@ -1,0 +1,232 @@
+"""Random road roughness (Eq. 3–4 of Zhang & Yuan 2014) plus discrete irregularities.
+
+The profile is the spectral sum of Shinozuka's method,
+``r(x) = sum_k sqrt(2 phi(n_k) dn) cos(2 pi n_k x + theta_k)``, with the PSD
+``phi(n) = phi(n0) (n / n0)^-2`` of Dodds & Robson as simplified by Wang &
+Huang (1992), ``n0 = 1 / (2 pi)`` cycle/m, and uniform random phases. Class
+bounds for phi(n0) follow the Cai-group classification (very good 0–2, good
+2–8, average 8–32, poor 32–128, very poor 128–512, in 1e-6 m³/cycle). A
+class's representative value is its geometric centre (half its upper bound).
+
+Harmonics lie on a uniform wave-number grid over the band (default 0.01–3
+cycle/m) whose spacing is fine enough that the profile does not repeat over
+the bridge and its approach; the sum is evaluated by inverse FFT on a grid.
+Two wheel tracks are identical (coherence 1) or mixed with an independent
+profile of the same PSD: ``r_R = c r_L + sqrt(1 - c^2) r_indep``.
+
+Bumps are raised-cosine humps ``h (1 - cos(2 pi s / l)) / 2`` over a length l
+(an expansion-joint bump or a pothole with negative height), added on top.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from ._validate import finite, fraction, non_negative, positive
+from .errors import InputError
+
+__all__ = ["ROAD_CLASSES", "N0", "RoadProfile", "RoadRealisation", "Bump", "phi_n0_of_class", "road_class_of"]
+
+#: Discontinuity frequency n0 of Eq. (4), cycle/m.
+N0 = 1.0 / (2.0 * np.pi)
+
+#: phi(n0) bounds per class, m³/cycle (Adv. Civ. Eng. 2022, art. 9946957, Table 7).
+ROAD_CLASSES: dict[str, tuple[float, float]] = {
+    "very good": (0.0, 2e-6),
+    "good": (2e-6, 8e-6),
+    "average": (8e-6, 32e-6),
+    "poor": (32e-6, 128e-6),
+    "very poor": (128e-6, 512e-6),
+}
+
+
+def _norm_class(name: str) -> str:
+    key = str(name).strip().lower().replace("_", " ").replace("-", " ")
+    if key not in ROAD_CLASSES:
+        raise InputError(f"unknown road class {name!r}; expected one of {list(ROAD_CLASSES)}")
+    return key
+
+
+def phi_n0_of_class(name: str) -> float:
+    """Representative roughness coefficient of a class: half its upper bound (m³/cycle)."""
+    return ROAD_CLASSES[_norm_class(name)][1] / 2.0
+
+
+def road_class_of(phi_n0: float) -> str:
+    """Class whose interval contains ``phi_n0`` (m³/cycle); above 512e-6 is 'very poor'."""
+    non_negative("phi_n0", phi_n0, "m³/cycle")
+    for name, (lo, hi) in ROAD_CLASSES.items():
+        if lo <= phi_n0 < hi:
+            return name
+    return "very poor"
+
+
+@dataclass(frozen=True)
+class Bump:
+    """Raised-cosine irregularity starting at ``x_m`` (bridge coordinates), length ``length_m``."""
+
+    x_m: float
+    height_m: float
+    length_m: float = 0.5
+
+    def __post_init__(self) -> None:
+        finite("bump x_m", self.x_m)
+        finite("bump height_m", self.height_m)
+        positive("bump length_m", self.length_m, "m")
+
+    def elevation(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        s = (x - self.x_m) / self.length_m
+        inside = (s >= 0) & (s <= 1)
+        r = np.where(inside, 0.5 * self.height_m * (1 - np.cos(2 * np.pi * s)), 0.0)
+        dr = np.where(inside, np.pi * self.height_m / self.length_m * np.sin(2 * np.pi * s), 0.0)
+        return r, dr
+
+
+@dataclass(frozen=True)
+class RoadProfile:
+    """Road surface over the approach, the bridge and beyond.
+
+    Parameters
+    ----------
+    phi_n0 : roughness coefficient phi(n0), m³/cycle (0 gives a smooth road).
+    n_min, n_max : wave-number band, cycle/m.
+    coherence : correlation between the two wheel tracks in [0, 1].
+    bumps : discrete irregularities, bridge coordinates (x = 0 at the entrance joint).
+    seed : seed of the random phases (``None`` draws from fresh entropy).
+    """
+
+    phi_n0: float = 0.0
+    n_min: float = 0.01
+    n_max: float = 3.0
+    coherence: float = 1.0
+    bumps: tuple[Bump, ...] = field(default_factory=tuple)
+    seed: int | None = None
+
+    def __post_init__(self) -> None:
+        non_negative("phi_n0", self.phi_n0, "m³/cycle")
+        positive("n_min", self.n_min, "cycle/m")
+        positive("n_max", self.n_max, "cycle/m")
+        if self.n_max <= self.n_min:
+            raise InputError(f"n_max must exceed n_min, got n_min={self.n_min}, n_max={self.n_max}")
+        fraction("coherence", self.coherence)
+
+    @classmethod
+    def flat(cls) -> RoadProfile:
+        """A perfectly smooth road."""
+        return cls(phi_n0=0.0)
+
+    @classmethod
+    def from_class(cls, road_class: str, *, sample: Literal["centre", "uniform-log"] = "centre",
+                   rng: np.random.Generator | None = None, **kw) -> RoadProfile:
+        """Profile of a named class; ``sample='uniform-log'`` draws phi(n0) log-uniformly in it."""
+        key = _norm_class(road_class)
+        if sample == "centre":
+            phi = phi_n0_of_class(key)
+        elif sample == "uniform-log":
+            lo, hi = ROAD_CLASSES[key]
+            lo = max(lo, hi / 4)
+            phi = float(np.exp((rng or np.random.default_rng()).uniform(np.log(lo), np.log(hi))))
+        else:
+            raise InputError(f"sample must be 'centre' or 'uniform-log', got {sample!r}")
+        return cls(phi_n0=phi, **kw)
+
+    @property
+    def road_class(self) -> str:
+        return road_class_of(self.phi_n0)
+
+    def psd(self, n: np.ndarray) -> np.ndarray:
+        """One-sided PSD phi(n), m³/cycle, Eq. (4)."""
+        n = np.asarray(n, float)
+        return self.phi_n0 * (n / N0) ** -2.0
+
+    def realise(self, x_start_m: float, length_m: float, *, dx_m: float = 0.02,
+                rng: np.random.Generator | None = None) -> RoadRealisation:
+        """Draw one realisation of the profile on a grid covering ``[x_start, x_start + length]``.
+
+        The harmonics of Eq. (3) are taken at ``n_k = k dn`` with ``dn = 1 / (N dx)``
+        and ``N`` the smallest power of two with ``N dx >= 1.5 length``, so the
+        profile never repeats over the grid, and the sum is evaluated exactly by
+        an inverse FFT (the same numbers as the direct sum, at ``O(N log N)``).
+
+        Parameters
+        ----------
+        x_start_m, length_m : grid start (bridge coordinates) and length, m.
+        dx_m : grid spacing, m; must resolve the shortest wavelength (dx <= 1 / (4 n_max)).
+        rng : source of the phases; defaults to ``default_rng(self.seed)``.
+        """
+        positive("length_m", length_m, "m")
+        positive("dx_m", dx_m, "m")
+        if dx_m > 1.0 / (4.0 * self.n_max):
+            raise InputError(
+                f"dx_m={dx_m} m does not resolve n_max={self.n_max} cycle/m; use dx_m <= "
+                f"{1 / (4 * self.n_max):.4g} m"
+            )
+        rng = rng if rng is not None else np.random.default_rng(self.seed)
+        n_pts = int(np.ceil(length_m / dx_m)) + 2
+        n_fft = 1 << int(np.ceil(np.log2(1.5 * n_pts)))
+        dn = 1.0 / (n_fft * dx_m)
+        k = np.arange(int(np.ceil(self.n_min / dn)), int(np.floor(self.n_max / dn)) + 1)
+        n = k * dn
+        amp = np.sqrt(2.0 * self.psd(n) * dn) if self.phi_n0 > 0 else np.zeros(n.size)
+        theta = rng.uniform(0.0, 2.0 * np.pi, (2, n.size))
+        c = self.coherence
+        x = x_start_m + dx_m * np.arange(n_pts)
+        r = np.zeros((2, n_pts))
+        dr = np.zeros((2, n_pts))
+        if self.phi_n0 > 0 and n.size:
+            spec = np.zeros((2, n_fft), complex)
+            spec[:, k] = amp * np.exp(1j * (theta + 2 * np.pi * n * x_start_m))
+            z = np.fft.ifft(spec, axis=-1)[:, :n_pts] * n_fft
+            dz = np.fft.ifft(spec * (2j * np.pi * np.arange(n_fft) * dn), axis=-1)[:, :n_pts] * n_fft
+            s2 = np.sqrt(max(0.0, 1.0 - c * c))
+            r[0], dr[0] = z[0].real, dz[0].real
+            r[1] = c * z[0].real + s2 * z[1].real
+            dr[1] = c * dz[0].real + s2 * dz[1].real
+        for b in self.bumps:
+            rb, db = b.elevation(x)
+            r += rb
+            dr += db
+        return RoadRealisation(self, x, r, dr, n, amp, theta)
+
+
+@dataclass(frozen=True, eq=False)
+class RoadRealisation:
+    """One drawn road: grid values plus the harmonics that produced them.
+
+    ``r`` and ``dr`` have shape (2, n_points) (left, right track); ``elevation``
+    evaluates the same profile at arbitrary points by the direct sum of Eq. (3).
+    """
+
+    profile: RoadProfile
+    x_m: np.ndarray
+    r: np.ndarray
+    dr: np.ndarray
+    wave_numbers: np.ndarray
+    amplitudes: np.ndarray
+    phases: np.ndarray
+
+    @property
+    def dx_m(self) -> float:
+        return float(self.x_m[1] - self.x_m[0])
+
+    def elevation(self, x_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Elevation and slope of both tracks at ``x_m`` (direct sum), arrays (2, n)."""
+        x = np.atleast_1d(np.asarray(x_m, float))
+        c = self.profile.coherence
+        s2 = np.sqrt(max(0.0, 1.0 - c * c))
+        n, a = self.wave_numbers, self.amplitudes
+        out_r, out_d = [], []
+        for j in range(2):
+            arg = 2 * np.pi * np.outer(x, n) + self.phases[j]
+            out_r.append(np.cos(arg) @ a)
+            out_d.append(-np.sin(arg) @ (2 * np.pi * n * a))
+        r = np.stack([out_r[0], c * out_r[0] + s2 * out_r[1]])
+        d = np.stack([out_d[0], c * out_d[0] + s2 * out_d[1]])
+        for b in self.profile.bumps:
+            rb, db = b.elevation(x)
+            r += rb
+            d += db
+        return r, d

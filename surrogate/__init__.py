@@ -1,0 +1,1 @@
+"""Surrogate models of the physics (design of experiments, run store, torch model). Not yet built."""
