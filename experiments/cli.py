@@ -24,48 +24,93 @@ def default_config() -> Path:
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", type=Path, default=None, metavar="FILE",
-                   help="scenario TOML file (default: the packaged paper.toml)")
+    p.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="scenario TOML file (default: the packaged paper.toml)",
+    )
     p.add_argument("--seed", type=int, default=1, help="seed of the random road phases (default 1)")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON on stdout")
-    p.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv: debug)")
+    p.add_argument(
+        "-v", "--verbose", action="count", default=0, help="more log output (-vv: debug)"
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="bridgelife",
         description="Corrosion-fatigue life of steel bridges under dynamic truck loads "
-                    "(Zhang & Yuan 2014).",
+        "(Zhang & Yuan 2014).",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     sim = sub.add_parser(
-        "simulate", help="one coupled vehicle–bridge crossing",
+        "simulate",
+        help="one coupled vehicle–bridge crossing",
         description="Run one coupled vehicle–bridge crossing and print the equivalent stress "
-                    "range S_re (MPa), cycles per passage N_c, peak stress (MPa) and the "
-                    "dynamic amplification DAF at the scenario's fatigue detail.",
+        "range S_re (MPa), cycles per passage N_c, peak stress (MPa) and the "
+        "dynamic amplification DAF at the scenario's fatigue detail.",
     )
     _common(sim)
-    sim.add_argument("--vehicle", default=None, metavar="NAME",
-                     help="vehicle model: hs20 (11-DOF tractor-trailer) or two_axle (7 DOF); "
-                          "default from the scenario")
-    sim.add_argument("--speed", type=float, default=None, metavar="M_PER_S",
-                     help="vehicle speed in m/s (> 0); default from the scenario")
+    sim.add_argument(
+        "--vehicle",
+        default=None,
+        metavar="NAME",
+        help="vehicle model: hs20 (11-DOF tractor-trailer) or two_axle (7 DOF); "
+        "default from the scenario",
+    )
+    sim.add_argument(
+        "--speed",
+        type=float,
+        default=None,
+        metavar="M_PER_S",
+        help="vehicle speed in m/s (> 0); default from the scenario",
+    )
     road = sim.add_mutually_exclusive_group()
-    road.add_argument("--road-class", default=None, metavar="CLASS",
-                      help="road roughness class: 'very good', good, average, poor, 'very poor' "
-                           "(phi(n0) at the class centre)")
-    road.add_argument("--phi-n0", type=float, default=None, metavar="M3_PER_CYCLE",
-                      help="road roughness coefficient phi(n0) in m^3/cycle (e.g. 4e-6)")
-    sim.add_argument("--bump-height", type=float, default=None, metavar="M",
-                     help="height in m of the raised-cosine bump at the entrance joint")
+    road.add_argument(
+        "--road-class",
+        default=None,
+        metavar="CLASS",
+        help="road roughness class: 'very good', good, average, poor, 'very poor' "
+        "(phi(n0) at the class centre)",
+    )
+    road.add_argument(
+        "--phi-n0",
+        type=float,
+        default=None,
+        metavar="M3_PER_CYCLE",
+        help="road roughness coefficient phi(n0) in m^3/cycle (e.g. 4e-6)",
+    )
+    sim.add_argument(
+        "--bump-height",
+        type=float,
+        default=None,
+        metavar="M",
+        help="height in m of the raised-cosine bump at the entrance joint",
+    )
     sim.add_argument("--lane", type=int, default=None, help="lane index (0 = first lane)")
-    sim.add_argument("--lateral-offset", type=float, default=None, metavar="M",
-                     help="offset of the vehicle centreline from the lane centre, m")
-    sim.add_argument("--dt", type=float, default=None, metavar="S",
-                     help="RK4 time step in s (default: 20 steps per period of the highest "
-                          "frequency)")
-    sim.add_argument("--plot", type=Path, default=None, metavar="FILE.png",
-                     help="save a figure of the stress history and tyre forces")
+    sim.add_argument(
+        "--lateral-offset",
+        type=float,
+        default=None,
+        metavar="M",
+        help="offset of the vehicle centreline from the lane centre, m",
+    )
+    sim.add_argument(
+        "--dt",
+        type=float,
+        default=None,
+        metavar="S",
+        help="RK4 time step in s (default: 20 steps per period of the highest frequency)",
+    )
+    sim.add_argument(
+        "--plot",
+        type=Path,
+        default=None,
+        metavar="FILE.png",
+        help="save a figure of the stress history and tyre forces",
+    )
     sim.set_defaults(func=cmd_simulate)
     return parser
 
@@ -82,15 +127,30 @@ def cmd_simulate(args) -> int:
     sc = _scenario(args)
     bridge = sc.build_bridge()
     vehicle = sc.vehicle.build(args.vehicle)
-    road = sc.road.profile(span_m=bridge.span_m, road_class=args.road_class, phi_n0=args.phi_n0,
-                           bump_height_m=args.bump_height, seed=args.seed)
+    road = sc.road.profile(
+        span_m=bridge.span_m,
+        road_class=args.road_class,
+        phi_n0=args.phi_n0,
+        bump_height_m=args.bump_height,
+        seed=args.seed,
+    )
     speed = sc.simulation.speed_mps if args.speed is None else args.speed
     lane = sc.simulation.lane if args.lane is None else args.lane
     off = sc.simulation.lateral_offset_m if args.lateral_offset is None else args.lateral_offset
-    log.info("simulating %s at %.2f m/s on phi(n0)=%.3g m^3/cycle", vehicle.name, speed,
-             road.phi_n0)
-    c = simulate(bridge, vehicle, road, speed, dt=args.dt, lane=lane, lateral_offset_m=off,
-                 options=sc.simulation.solver, cycle_options=sc.cycles)
+    log.info(
+        "simulating %s at %.2f m/s on phi(n0)=%.3g m^3/cycle", vehicle.name, speed, road.phi_n0
+    )
+    c = simulate(
+        bridge,
+        vehicle,
+        road,
+        speed,
+        dt=args.dt,
+        lane=lane,
+        lateral_offset_m=off,
+        options=sc.simulation.solver,
+        cycle_options=sc.cycles,
+    )
     out = c.summary() | {"road_class": road.road_class, "seed": args.seed, "config": sc.source}
     if args.plot:
         _plot_crossing(c, args.plot)
@@ -98,11 +158,15 @@ def cmd_simulate(args) -> int:
     if args.json:
         print(json.dumps(out, indent=2))
     else:
-        print(f"{vehicle.name} at {speed:.1f} m/s, road {road.road_class} "
-              f"(phi(n0) = {road.phi_n0:.3g} m^3/cycle), detail {out['detail']}")
+        print(
+            f"{vehicle.name} at {speed:.1f} m/s, road {road.road_class} "
+            f"(phi(n0) = {road.phi_n0:.3g} m^3/cycle), detail {out['detail']}"
+        )
         print(f"  S_re   = {out['s_re_mpa']:.2f} MPa   (m = {sc.cycles.m:g})")
         print(f"  N_c    = {out['n_cycles']:.1f} cycles per passage")
-        print(f"  peak   = {out['peak_stress_mpa']:.2f} MPa (static {out['static_peak_stress_mpa']:.2f})")
+        print(
+            f"  peak   = {out['peak_stress_mpa']:.2f} MPa (static {out['static_peak_stress_mpa']:.2f})"
+        )
         print(f"  DAF    = {out['daf']:.3f}")
         print(f"  min tyre force = {out['min_tyre_force_kn']:.1f} kN")
     return 0
@@ -119,8 +183,9 @@ def _plot_crossing(c, path: Path) -> None:
     ax[0].axhline(c.static_peak_stress[0], ls="--", c="k", lw=0.6, label="static peak")
     ax[0].set_ylabel("stress at detail, MPa")
     ax[0].legend(loc="upper right")
-    ax[0].set_title(f"{c.vehicle_name} at {c.speed_mps:.1f} m/s: S_re = {c.s_re:.2f} MPa, "
-                    f"DAF = {c.daf[0]:.3f}")
+    ax[0].set_title(
+        f"{c.vehicle_name} at {c.speed_mps:.1f} m/s: S_re = {c.s_re:.2f} MPa, DAF = {c.daf[0]:.3f}"
+    )
     ax[1].plot(c.time, c.tyre_force / 1e3, lw=0.6)
     ax[1].set_ylabel("tyre forces, kN")
     ax[1].set_xlabel("time, s")
@@ -134,8 +199,10 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=[logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)],
-                        format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=[logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)],
+        format="%(levelname)s %(name)s: %(message)s",
+    )
     logging.captureWarnings(True)
     try:
         return args.func(args)

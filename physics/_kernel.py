@@ -27,6 +27,10 @@ def _road(rg, drg, gx0, gdx, x):
     elif j > n - 2:
         j = n - 2
     s = g - j
+    if s < 0.0:  # before the grid: level with its first point
+        s = 0.0
+    elif s > 1.0:  # beyond it: level with its last point
+        s = 1.0
     s2 = s * s
     s3 = s2 * s
     h00 = 2 * s3 - 3 * s2 + 1
@@ -43,9 +47,43 @@ def _road(rg, drg, gx0, gdx, x):
 
 
 @njit(cache=True)
-def _deriv(b, t, y, dy, record, nm, nv, nw, nd, omega, zeta, lines, le, span, n_el,
-           smodal, minv_k, minv_c, minv_tt, tmap, kt, ct, ps, wx, track, speed, x0,
-           rg, drg, gx0, gdx, psi, pw, sig_out, force_out):
+def _deriv(
+    b,
+    t,
+    y,
+    dy,
+    record,
+    nm,
+    nv,
+    nw,
+    nd,
+    omega,
+    zeta,
+    lines,
+    le,
+    span,
+    n_el,
+    smodal,
+    minv_k,
+    minv_c,
+    minv_tt,
+    tmap,
+    kt,
+    ct,
+    ps,
+    wx,
+    track,
+    speed,
+    x0,
+    rg,
+    drg,
+    gx0,
+    gdx,
+    psi,
+    pw,
+    sig_out,
+    force_out,
+):
     v = speed[b]
     for k in range(nm):
         dy[k] = y[nm + k]
@@ -106,9 +144,14 @@ def _deriv(b, t, y, dy, record, nm, nv, nw, nd, omega, zeta, lines, le, span, n_
             if record:
                 for d in range(nd):
                     kk = nm + d
-                    p = (h0 * lines[b, i, 0, e, kk] + h1 * lines[b, i, 1, e, kk]
-                         + h2 * lines[b, i, 0, e + 1, kk] + h3 * lines[b, i, 1, e + 1, kk]
-                         + (1 - xi) * lines[b, i, 2, e, kk] + xi * lines[b, i, 2, e + 1, kk])
+                    p = (
+                        h0 * lines[b, i, 0, e, kk]
+                        + h1 * lines[b, i, 1, e, kk]
+                        + h2 * lines[b, i, 0, e + 1, kk]
+                        + h3 * lines[b, i, 1, e + 1, kk]
+                        + (1 - xi) * lines[b, i, 2, e, kk]
+                        + xi * lines[b, i, 2, e + 1, kk]
+                    )
                     sig_out[d] -= p * p_i
     if record:
         for i in range(nw):
@@ -124,12 +167,40 @@ def _deriv(b, t, y, dy, record, nm, nv, nw, nd, omega, zeta, lines, le, span, n_
 
 
 @njit(parallel=True, cache=True)
-def integrate(dt, n_steps, record_every, omega, zeta, lines, le, span, n_el, smodal,
-              minv_k, minv_c, minv_tt, tmap, kt, ct, ps, wx, track, speed, x0, y0,
-              rg, drg, gx0, gdx, out_stress, out_force, out_q):
+def integrate(
+    dts,
+    n_steps,
+    record_every,
+    omega,
+    zeta,
+    lines,
+    le,
+    span,
+    n_el,
+    smodal,
+    minv_k,
+    minv_c,
+    minv_tt,
+    tmap,
+    kt,
+    ct,
+    ps,
+    wx,
+    track,
+    speed,
+    x0,
+    y0,
+    rg,
+    drg,
+    gx0,
+    gdx,
+    out_stress,
+    out_force,
+    out_q,
+):
     """Integrate ``B`` crossings with fixed-step RK4.
 
-    Shapes: ``omega, zeta`` (M,); ``lines`` (B, W, 3, n_nodes, M + D); ``smodal`` (D, M);
+    Shapes: ``dts`` (B,) time steps; ``omega, zeta`` (M,); ``lines`` (B, W, 3, n_nodes, M + D); ``smodal`` (D, M);
     ``minv_k, minv_c`` (B, V, V); ``minv_tt`` (B, V, W); ``tmap`` (B, W, V);
     ``kt, ct, ps, wx`` (B, W); ``track`` (B, W) int; ``speed, x0, gx0`` (B,);
     ``n_steps`` (B,) int; ``y0`` (B, 2M + 2V); ``rg, drg`` (B, 2, G).
@@ -155,12 +226,47 @@ def integrate(dt, n_steps, record_every, omega, zeta, lines, le, span, n_el, smo
         sig = np.zeros(nd)
         frc = np.zeros(nw)
         ns = n_steps[b]
+        dt = dts[b]
         for n in range(ns + 1):
             t = n * dt
             rec = (n % record_every) == 0
-            _deriv(b, t, y, k1, rec, nm, nv, nw, nd, omega, zeta, lines, le, span, n_el,
-                   smodal, minv_k, minv_c, minv_tt, tmap, kt, ct, ps, wx, track, speed, x0,
-                   rg, drg, gx0, gdx, psi, pw, sig, frc)
+            _deriv(
+                b,
+                t,
+                y,
+                k1,
+                rec,
+                nm,
+                nv,
+                nw,
+                nd,
+                omega,
+                zeta,
+                lines,
+                le,
+                span,
+                n_el,
+                smodal,
+                minv_k,
+                minv_c,
+                minv_tt,
+                tmap,
+                kt,
+                ct,
+                ps,
+                wx,
+                track,
+                speed,
+                x0,
+                rg,
+                drg,
+                gx0,
+                gdx,
+                psi,
+                pw,
+                sig,
+                frc,
+            )
             if rec:
                 r = n // record_every
                 for d in range(nd):
@@ -174,18 +280,120 @@ def integrate(dt, n_steps, record_every, omega, zeta, lines, le, span, n_el, smo
                 break
             for j in range(ny):
                 yt[j] = y[j] + 0.5 * dt * k1[j]
-            _deriv(b, t + 0.5 * dt, yt, k2, False, nm, nv, nw, nd, omega, zeta, lines, le,
-                   span, n_el, smodal, minv_k, minv_c, minv_tt, tmap, kt, ct, ps, wx, track,
-                   speed, x0, rg, drg, gx0, gdx, psi, pw, sig, frc)
+            _deriv(
+                b,
+                t + 0.5 * dt,
+                yt,
+                k2,
+                False,
+                nm,
+                nv,
+                nw,
+                nd,
+                omega,
+                zeta,
+                lines,
+                le,
+                span,
+                n_el,
+                smodal,
+                minv_k,
+                minv_c,
+                minv_tt,
+                tmap,
+                kt,
+                ct,
+                ps,
+                wx,
+                track,
+                speed,
+                x0,
+                rg,
+                drg,
+                gx0,
+                gdx,
+                psi,
+                pw,
+                sig,
+                frc,
+            )
             for j in range(ny):
                 yt[j] = y[j] + 0.5 * dt * k2[j]
-            _deriv(b, t + 0.5 * dt, yt, k3, False, nm, nv, nw, nd, omega, zeta, lines, le,
-                   span, n_el, smodal, minv_k, minv_c, minv_tt, tmap, kt, ct, ps, wx, track,
-                   speed, x0, rg, drg, gx0, gdx, psi, pw, sig, frc)
+            _deriv(
+                b,
+                t + 0.5 * dt,
+                yt,
+                k3,
+                False,
+                nm,
+                nv,
+                nw,
+                nd,
+                omega,
+                zeta,
+                lines,
+                le,
+                span,
+                n_el,
+                smodal,
+                minv_k,
+                minv_c,
+                minv_tt,
+                tmap,
+                kt,
+                ct,
+                ps,
+                wx,
+                track,
+                speed,
+                x0,
+                rg,
+                drg,
+                gx0,
+                gdx,
+                psi,
+                pw,
+                sig,
+                frc,
+            )
             for j in range(ny):
                 yt[j] = y[j] + dt * k3[j]
-            _deriv(b, t + dt, yt, k4, False, nm, nv, nw, nd, omega, zeta, lines, le, span,
-                   n_el, smodal, minv_k, minv_c, minv_tt, tmap, kt, ct, ps, wx, track, speed,
-                   x0, rg, drg, gx0, gdx, psi, pw, sig, frc)
+            _deriv(
+                b,
+                t + dt,
+                yt,
+                k4,
+                False,
+                nm,
+                nv,
+                nw,
+                nd,
+                omega,
+                zeta,
+                lines,
+                le,
+                span,
+                n_el,
+                smodal,
+                minv_k,
+                minv_c,
+                minv_tt,
+                tmap,
+                kt,
+                ct,
+                ps,
+                wx,
+                track,
+                speed,
+                x0,
+                rg,
+                drg,
+                gx0,
+                gdx,
+                psi,
+                pw,
+                sig,
+                frc,
+            )
             for j in range(ny):
                 y[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])

@@ -29,9 +29,7 @@ def positive(name: str, value: float, unit: str = "") -> float:
 def non_negative(name: str, value: float, unit: str = "") -> float:
     v = finite(name, value)
     if v < 0.0:
-        raise InputError(
-            f"{name} must be >= 0{(' ' + unit) if unit else ''}, got {name}={v!r}"
-        )
+        raise InputError(f"{name} must be >= 0{(' ' + unit) if unit else ''}, got {name}={v!r}")
     return v
 
 

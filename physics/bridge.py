@@ -20,7 +20,7 @@ import numpy as np
 from ._validate import fraction, non_negative, positive
 from .errors import InputError
 from .fe import GrillageSpec
-from .modal import Detail, ModalModel, build_modal_model, line_arrays, eval_line
+from .modal import Detail, ModalModel, build_modal_model, eval_line, line_arrays
 from .section import CompositeSection, Plate, PlateGirder, composite_section
 
 __all__ = ["Beam", "GirderBridge", "DetailSpec", "DEFAULT_GAUGE_M"]
@@ -45,7 +45,9 @@ class DetailSpec:
         if self.fibre not in ("bottom", "top"):
             raise InputError(f"detail fibre must be 'bottom' or 'top', got {self.fibre!r}")
         if not (self.girder == "most_loaded" or isinstance(self.girder, int)):
-            raise InputError(f"detail girder must be an index or 'most_loaded', got {self.girder!r}")
+            raise InputError(
+                f"detail girder must be an index or 'most_loaded', got {self.girder!r}"
+            )
 
 
 class _Bridge:
@@ -70,13 +72,16 @@ class _Bridge:
         fields = np.concatenate([mm.phi, mm.stress_residual], axis=-1)
         return line_arrays(self.spec, fields, y_m)
 
-    def static_stress_mpa(self, x_m: np.ndarray, y_m: np.ndarray, loads_n: np.ndarray) -> np.ndarray:
+    def static_stress_mpa(
+        self, x_m: np.ndarray, y_m: np.ndarray, loads_n: np.ndarray
+    ) -> np.ndarray:
         """Exact static FE stress at every detail for downward point loads.
 
         ``x_m``, ``y_m``, ``loads_n`` broadcast to shape (..., n_loads); returns (..., n_details).
         """
-        x, y, p = np.broadcast_arrays(np.asarray(x_m, float), np.asarray(y_m, float),
-                                      np.asarray(loads_n, float))
+        x, y, p = np.broadcast_arrays(
+            np.asarray(x_m, float), np.asarray(y_m, float), np.asarray(loads_n, float)
+        )
         mm = self.modal
         out = np.zeros(x.shape[:-1] + (len(mm.details),))
         for yy in np.unique(y):
@@ -129,15 +134,27 @@ class Beam(_Bridge):
     @cached_property
     def spec(self) -> GrillageSpec:
         one = np.ones(1)
-        return GrillageSpec(self.span, self.n_elements, np.zeros(1), self.EI * one, 0 * one,
-                            self.mass_per_length * one, 0 * one)
+        return GrillageSpec(
+            self.span,
+            self.n_elements,
+            np.zeros(1),
+            self.EI * one,
+            0 * one,
+            self.mass_per_length * one,
+            0 * one,
+        )
 
     @cached_property
     def modal(self) -> ModalModel:
         det = Detail("midspan", 0, self.span / 2, self.EI / self.section_modulus_m3)
-        return build_modal_model(self.spec, (det,), damping_ratio=self.damping_ratio,
-                                 cutoff_hz=self.cutoff_hz, min_modes=self.min_modes,
-                                 n_modes=self.n_modes)
+        return build_modal_model(
+            self.spec,
+            (det,),
+            damping_ratio=self.damping_ratio,
+            cutoff_hz=self.cutoff_hz,
+            min_modes=self.min_modes,
+            n_modes=self.n_modes,
+        )
 
     def lane_centres_m(self) -> np.ndarray:
         return np.zeros(1)
@@ -154,15 +171,22 @@ class GirderBridge(_Bridge):
 
     All lengths in m, moduli in Pa, densities in kg/m³. Girders are equally
     spaced and symmetric about the bridge centreline (y = 0); lanes likewise.
+    ``transverse_stiffness_factor`` scales the deck's transverse bending and
+    ``torsion_factor`` all torsional rigidities (girders and deck), for studies
+    and for checks against the classical limits (Courbon's rigid deck).
     """
 
     span_m: float = 24.0
     n_girders: int = 5
     girder_spacing_m: float = 2.4
     overhang_m: float = 0.9
-    girder: PlateGirder = field(default_factory=lambda: PlateGirder(
-        Plate(0.300, 0.020, "top_flange"), Plate(1.200, 0.012, "web"),
-        Plate(0.400, 0.025, "bottom_flange")))
+    girder: PlateGirder = field(
+        default_factory=lambda: PlateGirder(
+            Plate(0.300, 0.020, "top_flange"),
+            Plate(1.200, 0.012, "web"),
+            Plate(0.400, 0.025, "bottom_flange"),
+        )
+    )
     deck_thickness_m: float = 0.200
     deck_e_pa: float = 25e9
     deck_density_kg_m3: float = 2400.0
@@ -245,8 +269,12 @@ class GirderBridge(_Bridge):
     def sections(self) -> tuple[CompositeSection, ...]:
         n = self.steel_e_pa / self.deck_e_pa
         return tuple(
-            composite_section(self.girder_plates(g), deck_width_m=self.effective_width_m(g),
-                              deck_thickness_m=self.deck_thickness_m, modular_ratio=n)
+            composite_section(
+                self.girder_plates(g),
+                deck_width_m=self.effective_width_m(g),
+                deck_thickness_m=self.deck_thickness_m,
+                modular_ratio=n,
+            )
             for g in range(self.n_girders)
         )
 
@@ -261,15 +289,21 @@ class GirderBridge(_Bridge):
             ei.append(self.steel_e_pa * sec.inertia_m4)
             gj.append(self.torsion_factor * (gs * sec.torsion_m4 + gc * b * t**3 / 6))
             m.append(self.steel_density_kg_m3 * sec.steel_area_m2 + self.deck_density_kg_m3 * b * t)
-            ip.append(self.deck_density_kg_m3 * t * b**3 / 12 + self.steel_density_kg_m3
-                      * sec.steel_area_m2 * (sec.depth_m / 2) ** 2)
+            ip.append(
+                self.deck_density_kg_m3 * t * b**3 / 12
+                + self.steel_density_kg_m3 * sec.steel_area_m2 * (sec.depth_m / 2) ** 2
+            )
         f = self.transverse_stiffness_factor
         return GrillageSpec(
-            span_m=self.span_m, n_elements=self.n_elements, girder_y_m=self.girder_y_m,
-            ei_nm2=np.array(ei), gj_nm2=np.array(gj), mass_kg_m=np.array(m),
+            span_m=self.span_m,
+            n_elements=self.n_elements,
+            girder_y_m=self.girder_y_m,
+            ei_nm2=np.array(ei),
+            gj_nm2=np.array(gj),
+            mass_kg_m=np.array(m),
             polar_mass_kgm=np.array(ip),
             deck_ei_nm=f * self.deck_e_pa * t**3 / (12 * (1 - self.deck_poisson**2)),
-            deck_gj_nm=f * gc * t**3 / 6,
+            deck_gj_nm=self.torsion_factor * gc * t**3 / 6,
         )
 
     def _detail(self, ds: DetailSpec, g: int) -> Detail:
@@ -282,8 +316,12 @@ class GirderBridge(_Bridge):
 
     @cached_property
     def modal(self) -> ModalModel:
-        opts = dict(damping_ratio=self.damping_ratio, cutoff_hz=self.cutoff_hz,
-                    min_modes=self.min_modes, n_modes=self.n_modes)
+        opts = dict(
+            damping_ratio=self.damping_ratio,
+            cutoff_hz=self.cutoff_hz,
+            min_modes=self.min_modes,
+            n_modes=self.n_modes,
+        )
         needs_search = any(ds.girder == "most_loaded" for ds in self.details)
         resolved = []
         if needs_search:
@@ -291,8 +329,9 @@ class GirderBridge(_Bridge):
         for ds in self.details:
             g = g_best if ds.girder == "most_loaded" else int(ds.girder)
             if not 0 <= g < self.n_girders:
-                raise InputError(f"detail {ds.name!r}: girder must be in [0, {self.n_girders - 1}], "
-                                 f"got {g}")
+                raise InputError(
+                    f"detail {ds.name!r}: girder must be in [0, {self.n_girders - 1}], got {g}"
+                )
             resolved.append(self._detail(ds, g))
         return build_modal_model(self.spec, tuple(resolved), **opts)
 
@@ -300,7 +339,9 @@ class GirderBridge(_Bridge):
         """Girder with the largest static midspan bottom-fibre stress under two
         wheel loads ``gauge_m`` apart centred in lane 0 (a statics-only model)."""
         probe = [self._detail(DetailSpec(girder=0), g) for g in range(self.n_girders)]
-        probe = [Detail(f"g{d.girder}", d.girder, d.x_m, d.stress_per_curvature_pa_m) for d in probe]
+        probe = [
+            Detail(f"g{d.girder}", d.girder, d.x_m, d.stress_per_curvature_pa_m) for d in probe
+        ]
         mm = build_modal_model(self.spec, tuple(probe), n_modes=1)
         yc = self.lane_centres_m()[0]
         s = np.zeros(self.n_girders)

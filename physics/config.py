@@ -10,7 +10,7 @@ accepts exactly the sections that are registered in ``SECTIONS``.
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -23,8 +23,15 @@ from .section import Plate, PlateGirder
 from .solver import SolverOptions
 from .vehicles import VEHICLES, VehicleModel, vehicle_from_name
 
-__all__ = ["BridgeConfig", "RoadConfig", "SimulationConfig", "VehicleConfig", "Scenario",
-           "load_scenario", "scenario_from_mapping"]
+__all__ = [
+    "BridgeConfig",
+    "RoadConfig",
+    "SimulationConfig",
+    "VehicleConfig",
+    "Scenario",
+    "load_scenario",
+    "scenario_from_mapping",
+]
 
 _NUM = (int, float)
 
@@ -64,37 +71,69 @@ class BridgeConfig:
     values: dict = field(default_factory=dict)
 
     _SCALARS = {
-        "span_m": _NUM, "n_girders": (int,), "girder_spacing_m": _NUM, "overhang_m": _NUM,
-        "deck_thickness_m": _NUM, "deck_e_pa": _NUM, "deck_density_kg_m3": _NUM,
-        "deck_poisson": _NUM, "steel_e_pa": _NUM, "steel_density_kg_m3": _NUM,
-        "steel_poisson": _NUM, "damping_ratio": _NUM, "cutoff_hz": _NUM, "min_modes": (int,),
-        "n_modes": (int,), "n_elements": (int,), "n_lanes": (int,), "lane_width_m": _NUM,
-        "girder": (dict,), "details": (list,),
+        "span_m": _NUM,
+        "n_girders": (int,),
+        "girder_spacing_m": _NUM,
+        "overhang_m": _NUM,
+        "deck_thickness_m": _NUM,
+        "deck_e_pa": _NUM,
+        "deck_density_kg_m3": _NUM,
+        "deck_poisson": _NUM,
+        "steel_e_pa": _NUM,
+        "steel_density_kg_m3": _NUM,
+        "steel_poisson": _NUM,
+        "damping_ratio": _NUM,
+        "cutoff_hz": _NUM,
+        "min_modes": (int,),
+        "n_modes": (int,),
+        "n_elements": (int,),
+        "n_lanes": (int,),
+        "lane_width_m": _NUM,
+        "girder": (dict,),
+        "details": (list,),
     }
 
     @classmethod
     def from_mapping(cls, table: dict) -> BridgeConfig:
         t = dict(_check(table, "bridge", cls._SCALARS))
         if "girder" in t:
-            g = _check(t["girder"], "bridge.girder",
-                       {"top_flange": (dict,), "web": (dict,), "bottom_flange": (dict,)})
+            g = _check(
+                t["girder"],
+                "bridge.girder",
+                {"top_flange": (dict,), "web": (dict,), "bottom_flange": (dict,)},
+            )
             base = GirderBridge().girder
             plates = {}
             for name in ("top_flange", "web", "bottom_flange"):
                 old = getattr(base, name)
                 p = _check(g.get(name, {}), f"bridge.girder.{name}", _PLATE)
-                plates[name] = _wrap(f"bridge.girder.{name}", Plate,
-                                     float(p.get("width_m", old.width_m)),
-                                     float(p.get("thickness_m", old.thickness_m)), name)
+                plates[name] = _wrap(
+                    f"bridge.girder.{name}",
+                    Plate,
+                    float(p.get("width_m", old.width_m)),
+                    float(p.get("thickness_m", old.thickness_m)),
+                    name,
+                )
             t["girder"] = PlateGirder(**plates)
         if "details" in t:
             dets = []
             for j, d in enumerate(t["details"]):
-                d = _check(d, f"bridge.details[{j}]", {"name": (str,), "girder": (int, str),
-                           "x_m": _NUM, "fibre": (str,), "category": (str,)})
+                d = _check(
+                    d,
+                    f"bridge.details[{j}]",
+                    {
+                        "name": (str,),
+                        "girder": (int, str),
+                        "x_m": _NUM,
+                        "fibre": (str,),
+                        "category": (str,),
+                    },
+                )
                 if isinstance(d.get("girder"), str) and d["girder"] != "most_loaded":
-                    raise ConfigError(f"[bridge.details[{j}]] girder must be an index or "
-                                      f"'most_loaded', got {d['girder']!r}")
+                    raise ConfigError(
+                        f"[bridge.details[{j}]] girder must be an index or "
+                        f"'most_loaded', got {d['girder']!r}"
+                    )
                 dets.append(_wrap(f"bridge.details[{j}]", DetailSpec, **d))
             if not dets:
                 raise ConfigError("[bridge] details must list at least one detail")
@@ -122,22 +161,46 @@ class RoadConfig:
 
     @classmethod
     def from_mapping(cls, table: dict) -> RoadConfig:
-        t = dict(_check(table, "road", {"road_class": (str,), "phi_n0": _NUM, "n_min": _NUM,
-                                         "n_max": _NUM, "coherence": _NUM, "bump": (dict,)}))
-        bump = _check(t.pop("bump", {}), "road.bump",
-                      {"height_m": _NUM, "length_m": _NUM, "at": (str,)})
+        t = dict(
+            _check(
+                table,
+                "road",
+                {
+                    "road_class": (str,),
+                    "phi_n0": _NUM,
+                    "n_min": _NUM,
+                    "n_max": _NUM,
+                    "coherence": _NUM,
+                    "bump": (dict,),
+                },
+            )
+        )
+        bump = _check(
+            t.pop("bump", {}), "road.bump", {"height_m": _NUM, "length_m": _NUM, "at": (str,)}
+        )
         kw = {k: (float(v) if isinstance(v, _NUM) else v) for k, v in t.items()}
         if "road_class" in kw:
             _wrap("road", _norm_class, kw["road_class"])
         if bump.get("at", "entrance") not in ("entrance", "both"):
             raise ConfigError(f"[road.bump] at must be 'entrance' or 'both', got {bump['at']!r}")
-        cfg = cls(**kw, bump_height_m=float(bump.get("height_m", 0.0)),
-                  bump_length_m=float(bump.get("length_m", 0.5)), bump_at=bump.get("at", "entrance"))
+        cfg = cls(
+            **kw,
+            bump_height_m=float(bump.get("height_m", 0.0)),
+            bump_length_m=float(bump.get("length_m", 0.5)),
+            bump_at=bump.get("at", "entrance"),
+        )
         cfg.profile(span_m=1.0)
         return cfg
 
-    def profile(self, *, span_m: float, road_class: str | None = None, phi_n0: float | None = None,
-                bump_height_m: float | None = None, seed: int | None = None) -> RoadProfile:
+    def profile(
+        self,
+        *,
+        span_m: float,
+        road_class: str | None = None,
+        phi_n0: float | None = None,
+        bump_height_m: float | None = None,
+        seed: int | None = None,
+    ) -> RoadProfile:
         """The road profile, with optional overrides (e.g. from the command line)."""
         if phi_n0 is None:
             if road_class is not None:
@@ -152,8 +215,16 @@ class RoadConfig:
             bumps = (_wrap("road.bump", Bump, 0.0, h, self.bump_length_m),)
             if self.bump_at == "both":
                 bumps += (Bump(span_m - self.bump_length_m, h, self.bump_length_m),)
-        return _wrap("road", RoadProfile, phi_n0=phi_n0, n_min=self.n_min, n_max=self.n_max,
-                     coherence=self.coherence, bumps=bumps, seed=seed)
+        return _wrap(
+            "road",
+            RoadProfile,
+            phi_n0=phi_n0,
+            n_min=self.n_min,
+            n_max=self.n_max,
+            coherence=self.coherence,
+            bumps=bumps,
+            seed=seed,
+        )
 
 
 @dataclass(frozen=True)
@@ -189,10 +260,23 @@ class SimulationConfig:
 
     @classmethod
     def from_mapping(cls, table: dict) -> SimulationConfig:
-        t = dict(_check(table, "simulation", {
-            "speed_mps": _NUM, "lane": (int,), "lateral_offset_m": _NUM, "dt_s": _NUM,
-            "points_per_period": _NUM, "approach_m": _NUM, "tail_s": _NUM, "road_dx_m": _NUM,
-            "record_every": (int,)}))
+        t = dict(
+            _check(
+                table,
+                "simulation",
+                {
+                    "speed_mps": _NUM,
+                    "lane": (int,),
+                    "lateral_offset_m": _NUM,
+                    "dt_s": _NUM,
+                    "points_per_period": _NUM,
+                    "approach_m": _NUM,
+                    "tail_s": _NUM,
+                    "road_dx_m": _NUM,
+                    "record_every": (int,),
+                },
+            )
+        )
         solver = {}
         for k in ("points_per_period", "approach_m", "tail_s", "road_dx_m", "record_every"):
             if k in t:
@@ -206,8 +290,11 @@ class SimulationConfig:
 
 
 def _cycles(table: dict) -> CycleOptions:
-    t = _check(table, "cycles", {"m": _NUM, "half_cycles": (str,), "cutoff_mpa": _NUM,
-                                 "cutoff_fraction": _NUM})
+    t = _check(
+        table,
+        "cycles",
+        {"m": _NUM, "half_cycles": (str,), "cutoff_mpa": _NUM, "cutoff_fraction": _NUM},
+    )
     return _wrap("cycles", CycleOptions, **t)
 
 

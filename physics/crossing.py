@@ -66,8 +66,11 @@ class Crossing:
         out = []
         for d in range(self.stress.shape[1]):
             r, c = self.cycles(d)
-            out.append(equivalent_stress_range(r, c, m=o.m, cutoff_mpa=o.cutoff_mpa,
-                                               cutoff_fraction=o.cutoff_fraction))
+            out.append(
+                equivalent_stress_range(
+                    r, c, m=o.m, cutoff_mpa=o.cutoff_mpa, cutoff_fraction=o.cutoff_fraction
+                )
+            )
         return np.array(out).reshape(-1, 2)
 
     @property
@@ -117,7 +120,9 @@ class Crossing:
         Needs the modal coordinates (``simulate(..., keep_modal=True)``).
         """
         if self.modal is None:
-            raise InputError("displacement() needs the modal history: simulate with keep_modal=True")
+            raise InputError(
+                "displacement() needs the modal history: simulate with keep_modal=True"
+            )
         bridge, veh = self._bridge, self._vehicle
         spec = bridge.spec
         g = bridge.modal.details[0].girder if girder is None else int(girder)

@@ -63,7 +63,9 @@ def reversals(series: np.ndarray) -> np.ndarray:
     return x[turn]
 
 
-def rainflow_cycles(series: np.ndarray, *, half_cycles: str = "half") -> tuple[np.ndarray, np.ndarray]:
+def rainflow_cycles(
+    series: np.ndarray, *, half_cycles: str = "half"
+) -> tuple[np.ndarray, np.ndarray]:
     """Rainflow ranges and counts of a 1-D history.
 
     Returns
@@ -92,7 +94,11 @@ def rainflow_cycles(series: np.ndarray, *, half_cycles: str = "half") -> tuple[n
 
 
 def equivalent_stress_range(
-    ranges: np.ndarray, counts: np.ndarray, *, m: float = 3.0, cutoff_mpa: float = 0.0,
+    ranges: np.ndarray,
+    counts: np.ndarray,
+    *,
+    m: float = 3.0,
+    cutoff_mpa: float = 0.0,
     cutoff_fraction: float = 0.0,
 ) -> tuple[float, float]:
     """(S_re, N_c) of counted cycles after the cut-off; (0, 0) if none remain."""

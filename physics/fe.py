@@ -108,11 +108,19 @@ def hermite(xi: np.ndarray, length: float, derivative: int = 0) -> np.ndarray:
     xi = np.asarray(xi, dtype=float)
     l = length
     if derivative == 0:
-        h = [1 - 3 * xi**2 + 2 * xi**3, l * (xi - 2 * xi**2 + xi**3), 3 * xi**2 - 2 * xi**3,
-             l * (-(xi**2) + xi**3)]
+        h = [
+            1 - 3 * xi**2 + 2 * xi**3,
+            l * (xi - 2 * xi**2 + xi**3),
+            3 * xi**2 - 2 * xi**3,
+            l * (-(xi**2) + xi**3),
+        ]
     elif derivative == 1:
-        h = [(-6 * xi + 6 * xi**2) / l, 1 - 4 * xi + 3 * xi**2, (6 * xi - 6 * xi**2) / l,
-             -2 * xi + 3 * xi**2]
+        h = [
+            (-6 * xi + 6 * xi**2) / l,
+            1 - 4 * xi + 3 * xi**2,
+            (6 * xi - 6 * xi**2) / l,
+            -2 * xi + 3 * xi**2,
+        ]
     elif derivative == 2:
         h = [(-6 + 12 * xi) / l**2, (-4 + 6 * xi) / l, (6 - 12 * xi) / l**2, (-2 + 6 * xi) / l]
     else:
@@ -150,8 +158,16 @@ def assemble(spec: GrillageSpec) -> tuple[sp.csr_matrix, sp.csr_matrix]:
         mt = _rod_mass(spec.polar_mass_kgm[g], le)
         for e in range(spec.n_elements):
             i, j = e, e + 1
-            add([dof_index(spec, g, i, 0), dof_index(spec, g, i, 1),
-                 dof_index(spec, g, j, 0), dof_index(spec, g, j, 1)], kb, mb)
+            add(
+                [
+                    dof_index(spec, g, i, 0),
+                    dof_index(spec, g, i, 1),
+                    dof_index(spec, g, j, 0),
+                    dof_index(spec, g, j, 1),
+                ],
+                kb,
+                mb,
+            )
             add([dof_index(spec, g, i, 2), dof_index(spec, g, j, 2)], kt, mt)
     if spec.n_girders > 1 and (spec.deck_ei_nm > 0 or spec.deck_gj_nm > 0):
         for node in range(spec.n_nodes):
@@ -159,8 +175,16 @@ def assemble(spec: GrillageSpec) -> tuple[sp.csr_matrix, sp.csr_matrix]:
             for g in range(spec.n_girders - 1):
                 s = float(spec.girder_y_m[g + 1] - spec.girder_y_m[g])
                 kb = hermite_stiffness(spec.deck_ei_nm * trib, s)
-                add([dof_index(spec, g, node, 0), dof_index(spec, g, node, 2),
-                     dof_index(spec, g + 1, node, 0), dof_index(spec, g + 1, node, 2)], kb, None)
+                add(
+                    [
+                        dof_index(spec, g, node, 0),
+                        dof_index(spec, g, node, 2),
+                        dof_index(spec, g + 1, node, 0),
+                        dof_index(spec, g + 1, node, 2),
+                    ],
+                    kb,
+                    None,
+                )
                 kt = _rod(spec.deck_gj_nm * trib, s)
                 add([dof_index(spec, g, node, 1), dof_index(spec, g + 1, node, 1)], kt, None)
     r, c = np.concatenate(rows), np.concatenate(cols)

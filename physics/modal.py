@@ -149,6 +149,9 @@ def build_modal_model(
     for g in range(spec.n_girders):
         fixed.add(3 * (g * spec.n_nodes) + 0)
         fixed.add(3 * (g * spec.n_nodes + spec.n_elements) + 0)
+        # fork supports: twist (w_y) restrained at the bearings (end diaphragms)
+        fixed.add(3 * (g * spec.n_nodes) + 2)
+        fixed.add(3 * (g * spec.n_nodes + spec.n_elements) + 2)
         if spec.n_girders == 1:
             fixed.update(3 * (g * spec.n_nodes + i) + 2 for i in range(spec.n_nodes))
     free = np.array(sorted(set(range(spec.n_dof)) - fixed))
@@ -260,7 +263,11 @@ def eval_line(lines: np.ndarray, spec: GrillageSpec, x_m: np.ndarray, derivative
     else:
         lin0 = lin1 = np.zeros_like(xi)
     out = (
-        h[..., 0, None] * a[e] + h[..., 1, None] * b[e] + h[..., 2, None] * a[e + 1]
-        + h[..., 3, None] * b[e + 1] + lin0[..., None] * c[e] + lin1[..., None] * c[e + 1]
+        h[..., 0, None] * a[e]
+        + h[..., 1, None] * b[e]
+        + h[..., 2, None] * a[e + 1]
+        + h[..., 3, None] * b[e + 1]
+        + lin0[..., None] * c[e]
+        + lin1[..., None] * c[e + 1]
     )
     return np.where(on[..., None], out, 0.0)

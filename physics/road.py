@@ -28,7 +28,15 @@ import numpy as np
 from ._validate import finite, fraction, non_negative, positive
 from .errors import InputError
 
-__all__ = ["ROAD_CLASSES", "N0", "RoadProfile", "RoadRealisation", "Bump", "phi_n0_of_class", "road_class_of"]
+__all__ = [
+    "ROAD_CLASSES",
+    "N0",
+    "RoadProfile",
+    "RoadRealisation",
+    "Bump",
+    "phi_n0_of_class",
+    "road_class_of",
+]
 
 #: Discontinuity frequency n0 of Eq. (4), cycle/m.
 N0 = 1.0 / (2.0 * np.pi)
@@ -119,8 +127,14 @@ class RoadProfile:
         return cls(phi_n0=0.0)
 
     @classmethod
-    def from_class(cls, road_class: str, *, sample: Literal["centre", "uniform-log"] = "centre",
-                   rng: np.random.Generator | None = None, **kw) -> RoadProfile:
+    def from_class(
+        cls,
+        road_class: str,
+        *,
+        sample: Literal["centre", "uniform-log"] = "centre",
+        rng: np.random.Generator | None = None,
+        **kw,
+    ) -> RoadProfile:
         """Profile of a named class; ``sample='uniform-log'`` draws phi(n0) log-uniformly in it."""
         key = _norm_class(road_class)
         if sample == "centre":
@@ -142,8 +156,14 @@ class RoadProfile:
         n = np.asarray(n, float)
         return self.phi_n0 * (n / N0) ** -2.0
 
-    def realise(self, x_start_m: float, length_m: float, *, dx_m: float = 0.02,
-                rng: np.random.Generator | None = None) -> RoadRealisation:
+    def realise(
+        self,
+        x_start_m: float,
+        length_m: float,
+        *,
+        dx_m: float = 0.02,
+        rng: np.random.Generator | None = None,
+    ) -> RoadRealisation:
         """Draw one realisation of the profile on a grid covering ``[x_start, x_start + length]``.
 
         The harmonics of Eq. (3) are taken at ``n_k = k dn`` with ``dn = 1 / (N dx)``
@@ -180,7 +200,9 @@ class RoadProfile:
             spec = np.zeros((2, n_fft), complex)
             spec[:, k] = amp * np.exp(1j * (theta + 2 * np.pi * n * x_start_m))
             z = np.fft.ifft(spec, axis=-1)[:, :n_pts] * n_fft
-            dz = np.fft.ifft(spec * (2j * np.pi * np.arange(n_fft) * dn), axis=-1)[:, :n_pts] * n_fft
+            dz = (
+                np.fft.ifft(spec * (2j * np.pi * np.arange(n_fft) * dn), axis=-1)[:, :n_pts] * n_fft
+            )
             s2 = np.sqrt(max(0.0, 1.0 - c * c))
             r[0], dr[0] = z[0].real, dz[0].real
             r[1] = c * z[0].real + s2 * z[1].real

@@ -54,7 +54,11 @@ class PlateGirder:
         InputError
             If a loss is negative or leaves less than ``min_thickness_m`` of a plate.
         """
-        plates = {"top_flange": self.top_flange, "web": self.web, "bottom_flange": self.bottom_flange}
+        plates = {
+            "top_flange": self.top_flange,
+            "web": self.web,
+            "bottom_flange": self.bottom_flange,
+        }
         for key, loss in losses_m.items():
             if key not in plates:
                 raise InputError(f"unknown plate {key!r}; expected one of {sorted(plates)}")
@@ -128,7 +132,11 @@ def composite_section(
     # (area, centroid height, own second moment) of each part, heights from the bottom.
     parts = [
         (bf.width_m * bf.thickness_m, bf.thickness_m / 2, bf.width_m * bf.thickness_m**3 / 12),
-        (w.thickness_m * w.width_m, bf.thickness_m + w.width_m / 2, w.thickness_m * w.width_m**3 / 12),
+        (
+            w.thickness_m * w.width_m,
+            bf.thickness_m + w.width_m / 2,
+            w.thickness_m * w.width_m**3 / 12,
+        ),
         (
             tf.width_m * tf.thickness_m,
             girder.depth_m - tf.thickness_m / 2,
@@ -144,7 +152,9 @@ def composite_section(
     z_na = sum(a * z for a, z, _ in parts) / area
     inertia = sum(i0 + a * (z - z_na) ** 2 for a, z, i0 in parts)
     torsion = (
-        bf.width_m * bf.thickness_m**3 + w.width_m * w.thickness_m**3 + tf.width_m * tf.thickness_m**3
+        bf.width_m * bf.thickness_m**3
+        + w.width_m * w.thickness_m**3
+        + tf.width_m * tf.thickness_m**3
     ) / 3.0
     return CompositeSection(
         area_m2=area,

@@ -80,21 +80,30 @@ def default_dt(bridge, vehicles: Sequence[VehicleModel], points_per_period: floa
 
 def _check_dt(dt: float, bridge, vehicles) -> None:
     f = _high_frequency(bridge, vehicles)
+    if 2 * np.pi * f * dt > 2.7:
+        raise InputError(
+            f"dt={dt} s is beyond the RK4 stability limit for {f:.1f} Hz "
+            f"(needs dt < {2.7 / (2 * np.pi * f):.3g} s)"
+        )
     if dt * f > 0.1:
         warnings.warn(
             f"dt={dt:.3g} s gives {1 / (dt * f):.1f} steps per period of the highest frequency "
             f"({f:.1f} Hz); use dt <= {0.1 / f:.3g} s for accurate RK4 results",
-            TimeStepWarning, stacklevel=3,
+            TimeStepWarning,
+            stacklevel=3,
         )
-    if 2 * np.pi * f * dt > 2.7:
-        raise InputError(f"dt={dt} s is beyond the RK4 stability limit for {f:.1f} Hz")
 
+
+#: Road beyond each end of approach + span, m (longer than any vehicle, so that no axle
+#: reads the levelled road beyond the grid while another is on the span).
+ROAD_MARGIN_M = 30.0
 
 _static_cache: dict = {}
 
 
-def static_stress_history(bridge, vehicle: VehicleModel, lateral_y_m: float,
-                          dx_m: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+def static_stress_history(
+    bridge, vehicle: VehicleModel, lateral_y_m: float, dx_m: float = 0.05
+) -> tuple[np.ndarray, np.ndarray]:
     """Static (crawl-speed, flat-road) stress at every detail versus front-axle position.
 
     Returns ``x_front`` (n,) and ``stress`` (n, n_details), MPa.
@@ -176,8 +185,16 @@ def simulate_batch(
         rngs = [np.random.default_rng(r.seed) for r in rds]
     else:
         rngs = _as_list(rng, n, "rng")
-    dt = opts.dt if opts.dt is not None else default_dt(bridge, vehs, opts.points_per_period)
-    _check_dt(dt, bridge, vehs)
+    # each crossing gets its own step (from its own vehicle when automatic), so a crossing
+    # gives the same numbers alone or in any batch
+    dts = np.empty(n)
+    for i, v in enumerate(vehs):
+        dts[i] = opts.dt if opts.dt is not None else default_dt(bridge, [v], opts.points_per_period)
+    checked: set[int] = set()
+    for i, v in enumerate(vehs):
+        if id(v) not in checked:
+            checked.add(id(v))
+            _check_dt(float(dts[i]), bridge, [v])
     mm = bridge.modal
     results: list[Crossing | None] = [None] * n
     groups: dict[tuple[int, int], list[int]] = {}
@@ -185,22 +202,57 @@ def simulate_batch(
         groups.setdefault((v.n_dof, v.n_wheels), []).append(i)
     line_cache: dict[float, np.ndarray] = {}
     for idx in groups.values():
-        _run_group(bridge, mm, idx, vehs, rds, sp, lanes, offs, centres, rngs, dt, opts, cyc,
-                   keep_modal, line_cache, results, integrate)
+        _run_group(
+            bridge,
+            mm,
+            idx,
+            vehs,
+            rds,
+            sp,
+            lanes,
+            offs,
+            centres,
+            rngs,
+            dts[idx],
+            opts,
+            cyc,
+            keep_modal,
+            line_cache,
+            results,
+            integrate,
+        )
     return results  # type: ignore[return-value]
 
 
-def _run_group(bridge, mm, idx, vehs, rds, sp, lanes, offs, centres, rngs, dt, opts, cyc,
-               keep_modal, line_cache, results, integrate) -> None:
+def _run_group(
+    bridge,
+    mm,
+    idx,
+    vehs,
+    rds,
+    sp,
+    lanes,
+    offs,
+    centres,
+    rngs,
+    dt,
+    opts,
+    cyc,
+    keep_modal,
+    line_cache,
+    results,
+    integrate,
+) -> None:
     nb = len(idx)
     v0 = vehs[idx[0]]
     nv, nw, nm, nd = v0.n_dof, v0.n_wheels, mm.n_modes, len(mm.details)
     span = bridge.span_m
     spec = bridge.spec
     x0 = np.full(nb, -opts.approach_m)
-    durations = np.array([(opts.approach_m + span + vehs[i].length_m) / sp[i] + opts.tail_s
-                          for i in idx])
-    n_steps = np.ceil(durations / dt).astype(np.int64)
+    durations = np.array(
+        [(opts.approach_m + span + vehs[i].length_m) / sp[i] + opts.tail_s for i in idx]
+    )
+    n_steps = np.ceil(durations / dt - 1e-9).astype(np.int64)
     rec = int(opts.record_every)
     n_rec = int(n_steps.max()) // rec + 1
     lines = np.empty((nb, nw, 3, spec.n_nodes, nm + nd))
@@ -213,8 +265,6 @@ def _run_group(bridge, mm, idx, vehs, rds, sp, lanes, offs, centres, rngs, dt, o
     y0 = np.zeros((nb, 2 * nm + 2 * nv))
     lat = np.empty(nb)
     reals = []
-    x_lo = -opts.approach_m - max(vehs[i].length_m for i in idx) - 1.0
-    x_hi = max(-opts.approach_m + sp[i] * (n_steps[k] + 1) * dt for k, i in enumerate(idx)) + 1.0
     for k, i in enumerate(idx):
         v = vehs[i]
         lat[k] = centres[lanes[i]] + float(offs[i])
@@ -223,54 +273,127 @@ def _run_group(bridge, mm, idx, vehs, rds, sp, lanes, offs, centres, rngs, dt, o
             if y not in line_cache:
                 line_cache[y] = bridge.wheel_line(y)
             lines[k, w] = line_cache[y]
-        kt[k], ct[k], ps[k], wx[k], track[k] = (v.tyre_stiffness, v.tyre_damping, v.static_load,
-                                                 v.wheel_x_m, v.wheel_track)
+        kt[k], ct[k], ps[k], wx[k], track[k] = (
+            v.tyre_stiffness,
+            v.tyre_damping,
+            v.static_load,
+            v.wheel_x_m,
+            v.wheel_track,
+        )
         if nv:
             minv = np.linalg.inv(v.mass)
             minv_k[k], minv_c[k] = minv @ v.stiffness, minv @ v.damping
             minv_tt[k] = minv @ v.wheel_map.T
             tmap[k] = v.wheel_map
-        real = rds[i].realise(x_lo, x_hi - x_lo, dx_m=opts.road_dx_m, rng=rngs[i])
+        # The road extent depends only on the approach, the span and (for very long
+        # vehicles) the vehicle, never on the speed or the batch: one seed, one road.
+        margin = max(ROAD_MARGIN_M, v.length_m + 5.0)
+        x_lo = -opts.approach_m - margin
+        real = rds[i].realise(
+            x_lo, opts.approach_m + span + 2 * margin, dx_m=opts.road_dx_m, rng=rngs[i]
+        )
         reals.append(real)
         if nv:
-            r_start = np.array([np.interp(x0[k] - v.wheel_x_m[w], real.x_m, real.r[v.wheel_track[w]])
-                                for w in range(nw)])
-            y0[k, 2 * nm:2 * nm + nv] = v.equilibrium_on(r_start)
-    n_grid = reals[0].x_m.size
-    rg = np.stack([r.r for r in reals]).reshape(nb, 2, n_grid)
-    drg = np.stack([r.dr for r in reals]).reshape(nb, 2, n_grid)
-    gx0 = np.full(nb, x_lo)
+            r_start = np.array(
+                [
+                    np.interp(x0[k] - v.wheel_x_m[w], real.x_m, real.r[v.wheel_track[w]])
+                    for w in range(nw)
+                ]
+            )
+            y0[k, 2 * nm : 2 * nm + nv] = v.equilibrium_on(r_start)
+    n_grid = max(r.x_m.size for r in reals)
+    rg = np.empty((nb, 2, n_grid))
+    drg = np.zeros((nb, 2, n_grid))
+    for k, real in enumerate(reals):
+        m_k = real.x_m.size
+        rg[k, :, :m_k], drg[k, :, :m_k] = real.r, real.dr
+        rg[k, :, m_k:] = real.r[:, -1:]  # beyond its own end a road stays level
+    gx0 = np.array([r.x_m[0] for r in reals])
     out_s = np.zeros((nb, n_rec, nd))
     out_f = np.zeros((nb, n_rec, nw))
     out_q = np.zeros((nb, n_rec, nm)) if keep_modal else np.zeros((0, 0, 0))
-    integrate(float(dt), n_steps, rec, mm.omega, mm.zeta, lines, spec.element_length_m,
-              float(span), spec.n_elements, mm.stress_modal_mpa, minv_k, minv_c, minv_tt, tmap,
-              kt, ct, ps, wx, track, sp[idx], x0, y0, rg, drg, gx0, float(opts.road_dx_m),
-              out_s, out_f, out_q)
+    integrate(
+        np.ascontiguousarray(dt, dtype=float),
+        n_steps,
+        rec,
+        mm.omega,
+        mm.zeta,
+        lines,
+        spec.element_length_m,
+        float(span),
+        spec.n_elements,
+        mm.stress_modal_mpa,
+        minv_k,
+        minv_c,
+        minv_tt,
+        tmap,
+        kt,
+        ct,
+        ps,
+        wx,
+        track,
+        sp[idx],
+        x0,
+        y0,
+        rg,
+        drg,
+        gx0,
+        float(opts.road_dx_m),
+        out_s,
+        out_f,
+        out_q,
+    )
     names = tuple(d.name for d in mm.details)
     for k, i in enumerate(idx):
         m = int(n_steps[k]) // rec + 1
-        t = np.arange(m) * dt * rec
+        t = np.arange(m) * dt[k] * rec
         _, s_static = static_stress_history(bridge, vehs[i], float(lat[k]))
         results[i] = Crossing(
-            time=t, stress=out_s[k, :m].copy(), tyre_force=out_f[k, :m].copy(),
-            front_axle_x=x0[k] + sp[i] * t, static_peak_stress=s_static.max(axis=0),
-            speed_mps=float(sp[i]), vehicle_name=vehs[i].name, phi_n0=float(rds[i].phi_n0),
-            lateral_y_m=float(lat[k]), cycle_options=cyc,
-            modal=out_q[k, :m].copy() if keep_modal else None, detail_names=names,
-            _bridge=bridge, _vehicle=vehs[i],
+            time=t,
+            stress=out_s[k, :m].copy(),
+            tyre_force=out_f[k, :m].copy(),
+            front_axle_x=x0[k] + sp[i] * t,
+            static_peak_stress=s_static.max(axis=0),
+            speed_mps=float(sp[i]),
+            vehicle_name=vehs[i].name,
+            phi_n0=float(rds[i].phi_n0),
+            lateral_y_m=float(lat[k]),
+            cycle_options=cyc,
+            modal=out_q[k, :m].copy() if keep_modal else None,
+            detail_names=names,
+            _bridge=bridge,
+            _vehicle=vehs[i],
         )
 
 
-def simulate(bridge, vehicle: VehicleModel, road: RoadProfile, speed: float, *,
-             dt: float | None = None, rng: np.random.Generator | None = None, lane: int = 0,
-             lateral_offset_m: float = 0.0, options: SolverOptions | None = None,
-             cycle_options: CycleOptions | None = None, keep_modal: bool = False,
-             **option_overrides) -> Crossing:
+def simulate(
+    bridge,
+    vehicle: VehicleModel,
+    road: RoadProfile,
+    speed: float,
+    *,
+    dt: float | None = None,
+    rng: np.random.Generator | None = None,
+    lane: int = 0,
+    lateral_offset_m: float = 0.0,
+    options: SolverOptions | None = None,
+    cycle_options: CycleOptions | None = None,
+    keep_modal: bool = False,
+    **option_overrides,
+) -> Crossing:
     """One crossing (a batch of one); see :func:`simulate_batch` for the parameters."""
     if dt is not None:
         option_overrides["dt"] = dt
-    return simulate_batch(bridge, [vehicle], [road], [speed], lane=lane,
-                          lateral_offset_m=lateral_offset_m, rng=None if rng is None else [rng],
-                          options=options, cycle_options=cycle_options, keep_modal=keep_modal,
-                          **option_overrides)[0]
+    return simulate_batch(
+        bridge,
+        [vehicle],
+        [road],
+        [speed],
+        lane=lane,
+        lateral_offset_m=lateral_offset_m,
+        rng=None if rng is None else [rng],
+        options=options,
+        cycle_options=cycle_options,
+        keep_modal=keep_modal,
+        **option_overrides,
+    )[0]

@@ -136,7 +136,9 @@ class _Builder:
             row[i] += v
         return row
 
-    def body(self, mass: float, z_row: np.ndarray, inertias: list[tuple[float, np.ndarray]]) -> None:
+    def body(
+        self, mass: float, z_row: np.ndarray, inertias: list[tuple[float, np.ndarray]]
+    ) -> None:
         self.m += mass * np.outer(z_row, z_row)
         self.grav -= mass * GRAVITY * z_row
         for inertia, row in inertias:
@@ -160,8 +162,14 @@ class _Builder:
         if np.any(load <= 0):
             raise InputError(f"{name}: a wheel carries no static load ({load}); check geometry")
         return VehicleModel(
-            name=name, mass=self.m, damping=self.c, stiffness=self.k, wheel_map=t,
-            tyre_stiffness=kt, tyre_damping=ct, static_load=load,
+            name=name,
+            mass=self.m,
+            damping=self.c,
+            stiffness=self.k,
+            wheel_map=t,
+            tyre_stiffness=kt,
+            tyre_damping=ct,
+            static_load=load,
             wheel_x_m=np.array([x for *_, x, _, _ in self.tyres]),
             wheel_y_m=np.array([y for *_, y, _ in self.tyres]),
             wheel_track=np.array([tr for *_, tr in self.tyres], dtype=np.int64),
@@ -194,8 +202,15 @@ def hs20_geometry(d: dict | None = None) -> dict[str, float]:
     b2 = p[1] - m_ax[1] * g
     w_t = d["tractor_mass"] * g
     x_t = (b2 * s1 - king * x5) / w_t
-    return {"x_axle1": 0.0, "x_axle2": s1, "x_axle3": x3, "x_fifth_wheel": x5,
-            "x_tractor_cg": x_t, "x_trailer_cg": x_r, "axle_loads": p}
+    return {
+        "x_axle1": 0.0,
+        "x_axle2": s1,
+        "x_axle3": x3,
+        "x_fifth_wheel": x5,
+        "x_tractor_cg": x_t,
+        "x_trailer_cg": x_r,
+        "axle_loads": p,
+    }
 
 
 def HS20Truck(**overrides) -> VehicleModel:
@@ -225,10 +240,22 @@ def HS20Truck(**overrides) -> VehicleModel:
     def trailer_point(x: float, y: float) -> np.ndarray:
         return z5 + b.e((thr, -(x - geo["x_fifth_wheel"])), (phr, y))
 
-    b.body(d["tractor_mass"], tractor_point(geo["x_tractor_cg"], 0.0),
-           [(d["tractor_pitch_inertia"], b.e((tht, 1.0))), (d["tractor_roll_inertia"], b.e((pht, 1.0)))])
-    b.body(d["trailer_mass"], trailer_point(geo["x_trailer_cg"], 0.0),
-           [(d["trailer_pitch_inertia"], b.e((thr, 1.0))), (d["trailer_roll_inertia"], b.e((phr, 1.0)))])
+    b.body(
+        d["tractor_mass"],
+        tractor_point(geo["x_tractor_cg"], 0.0),
+        [
+            (d["tractor_pitch_inertia"], b.e((tht, 1.0))),
+            (d["tractor_roll_inertia"], b.e((pht, 1.0))),
+        ],
+    )
+    b.body(
+        d["trailer_mass"],
+        trailer_point(geo["x_trailer_cg"], 0.0),
+        [
+            (d["trailer_pitch_inertia"], b.e((thr, 1.0))),
+            (d["trailer_roll_inertia"], b.e((phr, 1.0))),
+        ],
+    )
     xs = [geo["x_axle1"], geo["x_axle2"], geo["x_axle3"]]
     for i in range(3):
         ma = d["axle_mass"][i]
@@ -239,8 +266,19 @@ def HS20Truck(**overrides) -> VehicleModel:
             body_pt = tractor_point(xs[i], y) if i < 2 else trailer_point(xs[i], y)
             b.spring(axle_pt, body_pt, d["suspension_stiffness"][i], d["suspension_damping"][i])
             b.tyre(axle_pt, d["tyre_stiffness"][i], d["tyre_damping"][i], xs[i], y)
-    names = ("tractor_bounce", "tractor_pitch", "tractor_roll", "trailer_pitch", "trailer_roll",
-             "axle1_bounce", "axle1_roll", "axle2_bounce", "axle2_roll", "axle3_bounce", "axle3_roll")
+    names = (
+        "tractor_bounce",
+        "tractor_pitch",
+        "tractor_roll",
+        "trailer_pitch",
+        "trailer_roll",
+        "axle1_bounce",
+        "axle1_roll",
+        "axle2_bounce",
+        "axle2_roll",
+        "axle3_bounce",
+        "axle3_roll",
+    )
     return b.build("hs20", names)
 
 
@@ -266,9 +304,14 @@ def TwoAxleTruck(**overrides) -> VehicleModel:
     def body_point(x: float, y: float) -> np.ndarray:
         return b.e((0, 1.0), (1, -(x - x_cg)), (2, y))
 
-    b.body(m_body, body_point(x_cg, 0.0),
-           [(m_body * d["pitch_radius_of_gyration"] ** 2, b.e((1, 1.0))),
-            (m_body * d["roll_radius_of_gyration"] ** 2, b.e((2, 1.0)))])
+    b.body(
+        m_body,
+        body_point(x_cg, 0.0),
+        [
+            (m_body * d["pitch_radius_of_gyration"] ** 2, b.e((1, 1.0))),
+            (m_body * d["roll_radius_of_gyration"] ** 2, b.e((2, 1.0))),
+        ],
+    )
     for i in range(2):
         ma = d["axle_mass"][i]
         zi, ri = 3 + 2 * i, 4 + 2 * i
@@ -276,11 +319,22 @@ def TwoAxleTruck(**overrides) -> VehicleModel:
         for side in (-1.0, 1.0):
             y = side * half
             axle_pt = b.e((zi, 1.0), (ri, y))
-            b.spring(axle_pt, body_point(xs[i], y), d["suspension_stiffness"][i],
-                     d["suspension_damping"][i])
+            b.spring(
+                axle_pt,
+                body_point(xs[i], y),
+                d["suspension_stiffness"][i],
+                d["suspension_damping"][i],
+            )
             b.tyre(axle_pt, d["tyre_stiffness"][i], d["tyre_damping"][i], xs[i], y)
-    names = ("body_bounce", "body_pitch", "body_roll", "axle1_bounce", "axle1_roll",
-             "axle2_bounce", "axle2_roll")
+    names = (
+        "body_bounce",
+        "body_pitch",
+        "body_roll",
+        "axle1_bounce",
+        "axle1_roll",
+        "axle2_bounce",
+        "axle2_roll",
+    )
     return b.build("two_axle", names)
 
 
@@ -289,16 +343,30 @@ def MovingForce(load: float, *, y_m: float = 0.0) -> VehicleModel:
     positive("load", load, "N")
     z = np.zeros((0, 0))
     return VehicleModel(
-        name="moving_force", mass=z, damping=z, stiffness=z, wheel_map=np.zeros((1, 0)),
-        tyre_stiffness=np.zeros(1), tyre_damping=np.zeros(1), static_load=np.array([float(load)]),
-        wheel_x_m=np.zeros(1), wheel_y_m=np.array([float(y_m)]),
+        name="moving_force",
+        mass=z,
+        damping=z,
+        stiffness=z,
+        wheel_map=np.zeros((1, 0)),
+        tyre_stiffness=np.zeros(1),
+        tyre_damping=np.zeros(1),
+        static_load=np.array([float(load)]),
+        wheel_x_m=np.zeros(1),
+        wheel_y_m=np.array([float(y_m)]),
         wheel_track=np.array([0 if y_m < 0 else 1], dtype=np.int64),
     )
 
 
-def SprungMass(mass: float, stiffness: float, damping: float = 0.0, *, axle_mass: float = 0.0,
-               tyre_stiffness: float | None = None, tyre_damping: float = 0.0,
-               y_m: float = 0.0) -> VehicleModel:
+def SprungMass(
+    mass: float,
+    stiffness: float,
+    damping: float = 0.0,
+    *,
+    axle_mass: float = 0.0,
+    tyre_stiffness: float | None = None,
+    tyre_damping: float = 0.0,
+    y_m: float = 0.0,
+) -> VehicleModel:
     """A moving sprung mass (``axle_mass = 0``) or a quarter car (``axle_mass > 0``).
 
     Without an axle the spring ``stiffness`` and dashpot ``damping`` connect the

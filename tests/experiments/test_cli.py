@@ -1,0 +1,113 @@
+"""The ``bridgelife`` command line."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from experiments.cli import main
+
+
+def test_simulate_json(capsys):
+    assert (
+        main(
+            [
+                "simulate",
+                "--config",
+                "experiments/configs/quick.toml",
+                "--speed",
+                "20",
+                "--road-class",
+                "good",
+                "--seed",
+                "1",
+                "--json",
+            ]
+        )
+        == 0
+    )
+    out = json.loads(capsys.readouterr().out)
+    for key in ("s_re_mpa", "n_cycles", "peak_stress_mpa", "daf"):
+        assert key in out
+    assert 0 < out["s_re_mpa"] < out["peak_stress_mpa"] * 1.5
+    assert 0.9 < out["daf"] < 2.0
+
+
+def test_simulate_is_reproducible_from_seed(capsys):
+    def run(seed):
+        main(
+            [
+                "simulate",
+                "--config",
+                "experiments/configs/quick.toml",
+                "--seed",
+                str(seed),
+                "--json",
+                "--road-class",
+                "average",
+            ]
+        )
+        return json.loads(capsys.readouterr().out)
+
+    a, b, c = run(4), run(4), run(5)
+    assert a == b and a["s_re_mpa"] != c["s_re_mpa"]
+
+
+def test_simulate_plot(tmp_path, capsys):
+    png = tmp_path / "c.png"
+    assert (
+        main(
+            [
+                "simulate",
+                "--config",
+                "experiments/configs/quick.toml",
+                "--plot",
+                str(png),
+                "--bump-height",
+                "0.02",
+                "--vehicle",
+                "two_axle",
+            ]
+        )
+        == 0
+    )
+    assert png.stat().st_size > 10_000
+    assert "S_re" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["--speed", "-3"], "speed must be > 0"),
+        (["--speed", "nan"], "speed must be finite"),
+        (["--road-class", "bumpy"], "unknown road class 'bumpy'"),
+        (["--vehicle", "tank"], "unknown vehicle 'tank'"),
+        (["--dt", "0"], "dt must be > 0"),
+        (["--config", "/no/such.toml"], "cannot read scenario file"),
+    ],
+)
+def test_bad_input_one_line_exit_2(capsys, args, match):
+    assert (
+        main(
+            ["simulate", "--config", "experiments/configs/quick.toml", *args]
+            if "--config" not in args
+            else ["simulate", *args]
+        )
+        == 2
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("bridgelife: error:") and match in err[0]
+
+
+def test_console_script_help_and_error():
+    exe = [sys.executable, "-m", "experiments.cli"]
+    h = subprocess.run([*exe, "simulate", "--help"], capture_output=True, text=True, check=True)
+    for opt in ("--speed", "m/s", "--road-class", "--json", "--plot", "--seed", "--config"):
+        assert opt in h.stdout
+    bad = subprocess.run(
+        [*exe, "simulate", "--config", "experiments/configs/quick.toml", "--speed", "-1"],
+        capture_output=True,
+        text=True,
+    )
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr

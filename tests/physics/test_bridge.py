@@ -1,0 +1,125 @@
+"""Bridge FE model against closed forms and independent hand calculations."""
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+import physics
+from physics.fe import dof_index
+from physics.section import Plate, PlateGirder, composite_section
+
+
+def test_beam_frequencies_match_closed_form(test_beam):
+    # Hermite elements converge as h^4; with 40 elements the 10th mode is within 0.1 %.
+    # The issue's tolerance is 0.5 %.
+    f_fe = test_beam.modal.frequencies_hz[:10]
+    assert_allclose(f_fe, test_beam.natural_frequencies_hz(10), rtol=5e-3)
+    assert_allclose(f_fe[:3], test_beam.natural_frequencies_hz(3), rtol=1e-5)
+
+
+def _strip_section(girder, deck_width, deck_t, n_ratio, n_per_part=20000):
+    """Independent section properties by midpoint integration over thin strips."""
+    bf, w, tf = girder.bottom_flange, girder.web, girder.top_flange
+    parts = [
+        (0.0, bf.thickness_m, bf.width_m),
+        (bf.thickness_m, bf.thickness_m + w.width_m, w.thickness_m),
+        (bf.thickness_m + w.width_m, girder.depth_m, tf.width_m),
+    ]
+    if deck_t > 0:
+        parts.append((girder.depth_m, girder.depth_m + deck_t, deck_width / n_ratio))
+    z, dz, b = [], [], []
+    for lo, hi, width in parts:
+        h = (hi - lo) / n_per_part
+        z.append(lo + (np.arange(n_per_part) + 0.5) * h)
+        dz.append(np.full(n_per_part, h))
+        b.append(np.full(n_per_part, width))
+    z, dz, b = map(np.concatenate, (z, dz, b))
+    area = np.sum(b * dz)
+    zc = np.sum(b * z * dz) / area
+    inertia = np.sum(b * (z - zc) ** 2 * dz)
+    return area, zc, inertia
+
+
+@pytest.mark.parametrize("deck_t", [0.0, 0.2])
+def test_composite_section_matches_strip_integration(deck_t):
+    g = PlateGirder(Plate(0.3, 0.02, "tf"), Plate(1.2, 0.012, "w"), Plate(0.4, 0.025, "bf"))
+    sec = composite_section(g, deck_width_m=2.4, deck_thickness_m=deck_t, modular_ratio=8.0)
+    a, zc, i = _strip_section(g, 2.4, deck_t, 8.0)
+    # midpoint rule, 2e4 strips a plate: relative error ~1e-9; 1e-6 leaves margin
+    assert_allclose([sec.area_m2, sec.neutral_axis_m, sec.inertia_m4], [a, zc, i], rtol=1e-6)
+
+
+def test_steel_only_area_by_hand():
+    g = physics.GirderBridge().girder
+    sec = composite_section(g, deck_width_m=1.0, deck_thickness_m=0.0, modular_ratio=8.0)
+    assert_allclose(sec.steel_area_m2, 0.3 * 0.02 + 1.2 * 0.012 + 0.4 * 0.025, rtol=1e-12)
+
+
+def _midspan_point_loads(bridge, loads):
+    spec = bridge.spec
+    f = np.zeros(spec.n_dof)
+    mid = spec.n_elements // 2
+    for g, p in enumerate(loads):
+        f[dof_index(spec, g, mid, 0)] = -p
+    u = bridge.modal.static_displacement(f)
+    return -u[:, mid, 0]  # downward deflection
+
+
+def test_equal_girders_under_equal_loads_deflect_as_simple_beams():
+    # overhang = s/2 makes every effective width equal, so every girder is the same;
+    # equal loads then leave the deck members unstrained: delta = P L^3 / (48 EI) exactly
+    b = physics.GirderBridge(overhang_m=1.2, n_elements=24)
+    p = 100e3
+    delta = _midspan_point_loads(b, [p] * 5)
+    ei = b.spec.ei_nm2[0]
+    assert_allclose(delta, p * 24.0**3 / (48 * ei), rtol=1e-8)
+    # and the detail's stress is M c / I with M = P L / 4
+    sec = b.sections[b.modal.details[0].girder]
+    sigma = b.static_stress_mpa(np.full((1, 5), 12.0), b.girder_y_m[None, :], np.full((1, 5), p))
+    assert_allclose(sigma[0, 0], p * 24 / 4 * sec.neutral_axis_m / sec.inertia_m4 / 1e6, rtol=1e-8)
+
+
+def test_rigid_deck_distributes_by_courbon():
+    # Very stiff transverse members and no girder torsion: the section stays straight and
+    # girder reactions follow Courbon, R_g = P/n (1 + n e y_g / sum y^2); the residual
+    # deck flexibility (factor 1e5) leaves < 0.1 % difference.
+    b = physics.GirderBridge(
+        overhang_m=1.2, n_elements=24, transverse_stiffness_factor=1e5, torsion_factor=0.0
+    )
+    p = 100e3
+    delta = _midspan_point_loads(b, [p, 0, 0, 0, 0])
+    y = b.girder_y_m
+    r = p / 5 * (1 + 5 * y[0] * y / np.sum(y**2))
+    expect = r * 24.0**3 / (48 * b.spec.ei_nm2[0])
+    assert_allclose(delta, expect, rtol=1e-3, atol=1e-3 * expect.max())
+
+
+def test_default_bridge_modes_and_detail(paper_bridge):
+    mm = paper_bridge.modal
+    f = mm.frequencies_hz
+    assert mm.n_modes >= 10 and np.all(np.diff(f) >= 0)
+    # first mode: the composite girders' bending, close to a simple beam of the summed EI and mass
+    spec = paper_bridge.spec
+    f_beam = np.pi / (2 * 24.0**2) * np.sqrt(spec.ei_nm2.sum() / spec.mass_kg_m.sum())
+    assert_allclose(f[0], f_beam, rtol=0.02)
+    # a truck in lane 0 (y < 0) loads an interior girder on that side most
+    assert mm.details[0].girder == 1
+
+
+def test_static_stress_is_exact_whatever_the_number_of_modes():
+    # the residual-flexibility correction makes static stress independent of truncation
+    few = physics.GirderBridge(n_modes=2, n_elements=24)
+    many = physics.GirderBridge(n_modes=40, n_elements=24)
+    x, y, p = np.array([[11.3, 7.0]]), np.array([[-2.7, -0.9]]), np.array([[70e3, 70e3]])
+    assert_allclose(few.static_stress_mpa(x, y, p), many.static_stress_mpa(x, y, p), rtol=1e-9)
+
+
+def test_bad_bridge_inputs_name_the_value():
+    with pytest.raises(physics.InputError, match="span_m"):
+        physics.GirderBridge(span_m=-1.0)
+    with pytest.raises(physics.InputError, match="lanes"):
+        physics.GirderBridge(n_lanes=4)
+    with pytest.raises(physics.InputError, match="bottom_flange corroded"):
+        physics.GirderBridge().girder.thinned({"bottom_flange": 0.025})
+    with pytest.raises(physics.InputError, match="EI"):
+        physics.Beam(span=10.0, EI=float("nan"), mass_per_length=1.0)

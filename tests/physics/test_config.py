@@ -1,0 +1,55 @@
+"""Scenario files: both shipped configs load; malformed ones fail with the key named."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import physics
+
+CONFIGS = Path(__file__).resolve().parents[2] / "experiments" / "configs"
+
+
+@pytest.mark.parametrize("name", ["paper.toml", "quick.toml"])
+def test_shipped_configs_load_and_build(name):
+    sc = physics.load_scenario(CONFIGS / name)
+    b = sc.build_bridge()
+    assert b.modal.n_modes >= 6
+    assert sc.vehicle.build().name == "hs20"
+    road = sc.road.profile(span_m=b.span_m)
+    assert road.road_class == "good"
+
+
+def test_paper_config_equals_documented_defaults():
+    sc = physics.load_scenario(CONFIGS / "paper.toml")
+    b = sc.build_bridge()
+    d = physics.GirderBridge()
+    np.testing.assert_allclose(b.modal.frequencies_hz, d.modal.frequencies_hz, rtol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("[bridge]\nspan = 24.0\n", r"\[bridge\] unknown key\(s\) \['span'\]"),
+        ("[bridge]\nspan_m = -24.0\n", r"\[bridge\] span_m must be > 0"),
+        ("[bridge]\nspan_m = 'long'\n", r"\[bridge\] span_m must be int/float"),
+        ("[road]\nroad_class = 'bumpy'\n", "unknown road class 'bumpy'"),
+        ("[vehicle]\ndefault = 'tank'\n", "unknown vehicle 'tank'"),
+        ("[vehicle.hs20]\nwheels = 3\n", "unknown HS20 parameter 'wheels'"),
+        ("[simulation]\ndt_s = 0.0\n", r"\[simulation\] dt must be > 0"),
+        ("[simulation]\nspeed_mps = nan\n", "speed_mps must be finite"),
+        ("[traffic]\nadtt = 1\n", r"unknown section\(s\) \['traffic'\]"),
+        ("[bridge\nspan_m = 1\n", "not valid TOML"),
+        ("[cycles]\nhalf_cycles = 'most'\n", "half_cycles"),
+    ],
+)
+def test_malformed_configs_name_the_problem(tmp_path, text, match):
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    with pytest.raises(physics.ConfigError, match=match):
+        physics.load_scenario(f)
+
+
+def test_missing_file():
+    with pytest.raises(physics.ConfigError, match="cannot read scenario file"):
+        physics.load_scenario("/nonexistent/scenario.toml")

@@ -1,0 +1,173 @@
+"""Coupled solver against closed-form and independent high-accuracy references."""
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from scipy.integrate import solve_ivp
+
+import physics
+
+L, EI, MU = 20.0, 1.0e10, 1.0e4
+
+
+def fryba_midspan(t, speed, load, n_terms=60):
+    """Frýba (1972), eq. (1.26): undamped simply supported beam under a moving constant
+    force, deflection (down positive) at midspan while the force is on the beam."""
+    w = np.zeros_like(t)
+    for k in range(1, n_terms + 1):
+        omega = (k * np.pi / L) ** 2 * np.sqrt(EI / MU)
+        big = k * np.pi * speed / L
+        w += (
+            2
+            * load
+            / (MU * L)
+            / (omega**2 - big**2)
+            * (np.sin(big * t) - big / omega * np.sin(omega * t))
+            * np.sin(k * np.pi / 2)
+        )
+    return w
+
+
+@pytest.mark.parametrize("speed", [5.0, 60.0])
+def test_moving_force_matches_fryba(test_beam, speed):
+    load = 300e3
+    c = physics.simulate(
+        test_beam,
+        physics.MovingForce(load),
+        physics.RoadProfile.flat(),
+        speed,
+        approach_m=0.0,
+        tail_s=0.0,
+        keep_modal=True,
+    )
+    on = c.front_axle_x <= L
+    ref = fryba_midspan(c.time[on], speed, load)
+    got = -c.displacement(L / 2, girder=0)[on]
+    # the issue's criterion: the whole history within 1 % of its peak
+    assert np.max(np.abs(got - ref)) < 0.01 * np.max(np.abs(ref))
+
+
+def _sprung_mass_reference(speed, mv, kv, cv, n_modes=40, g=9.81):
+    """Independent model: analytic sine modes of the beam and the oscillator, solve_ivp."""
+    k = np.arange(1, n_modes + 1)
+    om = (k * np.pi / L) ** 2 * np.sqrt(EI / MU)
+    mk = MU * L / 2
+
+    def rhs(t, y):
+        q, qd, z, zd = y[:n_modes], y[n_modes : 2 * n_modes], y[-2], y[-1]
+        x = speed * t
+        phi = np.sin(k * np.pi * x / L)
+        dphi = k * np.pi / L * np.cos(k * np.pi * x / L)
+        w, wd = phi @ q, phi @ qd + speed * (dphi @ q)
+        p = mv * g + kv * (w - z) + cv * (wd - zd)
+        return np.concatenate([qd, -(om**2) * q - phi * p / mk, [zd, (p - mv * g) / mv]])
+
+    t_end = L / speed
+    sol = solve_ivp(
+        rhs,
+        (0, t_end),
+        np.zeros(2 * n_modes + 2),
+        method="DOP853",
+        rtol=1e-10,
+        atol=1e-13,
+        dense_output=True,
+    )
+
+    def midspan(t):
+        y = sol.sol(t)
+        return np.sin(k * np.pi / 2) @ y[:n_modes]
+
+    def force(t):
+        y = sol.sol(t)
+        x = speed * t
+        phi = np.sin(np.outer(k, x) * np.pi / L)
+        dphi = (k * np.pi / L)[:, None] * np.cos(np.outer(k, x) * np.pi / L)
+        w = np.sum(phi * y[:n_modes], axis=0)
+        wd = np.sum(phi * y[n_modes : 2 * n_modes], axis=0) + speed * np.sum(
+            dphi * y[:n_modes], axis=0
+        )
+        return mv * g + kv * (w - y[-2]) + cv * (wd - y[-1])
+
+    return midspan, force
+
+
+def test_moving_sprung_mass_matches_independent_reference(test_beam):
+    mv = 0.1 * MU * L
+    f1 = np.pi / (2 * L**2) * np.sqrt(EI / MU)
+    kv = mv * (2 * np.pi * f1) ** 2
+    cv = 2 * 0.05 * np.sqrt(kv * mv)
+    speed = 25.0
+    c = physics.simulate(
+        test_beam,
+        physics.SprungMass(mv, kv, cv),
+        physics.RoadProfile.flat(),
+        speed,
+        approach_m=0.0,
+        tail_s=0.0,
+        keep_modal=True,
+    )
+    on = c.front_axle_x <= L
+    midspan, force = _sprung_mass_reference(speed, mv, kv, cv)
+    ref = midspan(c.time[on])
+    got = c.displacement(L / 2, girder=0)[on]
+    # 1 % of the peak: FE (40 elements, 10 modes + static correction) vs 40 analytic modes
+    assert np.max(np.abs(got - ref)) < 0.01 * np.max(np.abs(ref))
+    pref = force(c.time[on])
+    assert np.max(np.abs(c.tyre_force[on, 0] - pref)) < 0.01 * mv * 9.81
+    # the oscillator is genuinely dynamic here: its force departs from static by > 5 %
+    assert np.max(np.abs(pref - mv * 9.81)) > 0.05 * mv * 9.81
+
+
+def test_rk4_converges_at_fourth_order():
+    # smooth case: sprung mass starting at the support, flat road, compared while on the span
+    beam = physics.Beam(span=L, EI=EI, mass_per_length=MU, n_elements=40, n_modes=6)
+    mv, kv = 0.1 * MU * L, 2.0e7
+    veh = physics.SprungMass(mv, kv, 1e4)
+    speed = 20.0
+    base = 4e-4  # coarse enough that the error dominates round-off, fine enough to be asymptotic
+    runs = {}
+    for f in (1, 2, 4, 16):
+        c = physics.simulate(
+            beam, veh, physics.RoadProfile.flat(), speed, dt=base / f, approach_m=0.0, tail_s=0.0
+        )
+        runs[f] = c
+    n = int(0.9 * L / speed / base)  # common times t = i * base
+    ref = runs[16].stress[: 16 * n + 1 : 16, 0]
+    err = [np.max(np.abs(runs[f].stress[: f * n + 1 : f, 0] - ref)) for f in (1, 2, 4)]
+    rates = np.log2(np.array(err[:-1]) / np.array(err[1:]))
+    # theory 4; the observed rate is between 3.6 and 4.4 for both halvings
+    print(err, rates)
+    assert np.all((rates > 3.6) & (rates < 4.4)), rates
+
+
+def test_lift_off_over_a_tall_bump(paper_bridge, hs20):
+    road = physics.RoadProfile(phi_n0=0.0, bumps=(physics.Bump(0.0, 0.08, 0.4),))
+    c = physics.simulate(paper_bridge, hs20, road, 25.0)
+    assert c.tyre_force.min() == 0.0  # some tyre leaves the road
+    assert np.all(c.tyre_force >= 0.0)  # and no tyre ever pulls on it
+    airborne = np.mean(c.tyre_force == 0.0, axis=0)
+    assert airborne.max() < 0.1  # briefly: under 10 % of the crossing for any wheel
+    # on a smooth road without the bump, no lift-off
+    c0 = physics.simulate(paper_bridge, hs20, physics.RoadProfile.flat(), 25.0)
+    assert c0.tyre_force.min() > 0.5 * hs20.static_load.min()
+
+
+def test_flat_road_crawl_reproduces_static_stress(paper_bridge, hs20):
+    # at crawl speed on a flat road the dynamic peak approaches the static one
+    c = physics.simulate(paper_bridge, hs20, physics.RoadProfile.flat(), 1.0, approach_m=20.0)
+    assert_allclose(c.peak_stress[0], c.static_peak_stress[0], rtol=0.01)
+
+
+def test_batch_equals_one_at_a_time(paper_bridge, hs20):
+    two = physics.TwoAxleTruck()
+    roads = [
+        physics.RoadProfile.from_class(k, seed=s)
+        for k, s in [("good", 1), ("average", 2), ("poor", 3), ("good", 4)]
+    ]
+    speeds = [12.0, 18.0, 25.0, 30.0]
+    vehs = [hs20, two, hs20, hs20]
+    batch = physics.simulate_batch(paper_bridge, vehs, roads, speeds, lane=[0, 1, 0, 1])
+    for i in range(4):
+        one = physics.simulate(paper_bridge, vehs[i], roads[i], speeds[i], lane=[0, 1, 0, 1][i])
+        assert_allclose(batch[i].stress, one.stress, rtol=1e-12, atol=1e-12)
+        assert batch[i].s_re == one.s_re

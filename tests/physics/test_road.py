@@ -1,0 +1,87 @@
+"""Road profiles: PSD of Eq. (4), classes, bumps, coherence."""
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from scipy.signal import welch
+
+import physics
+
+
+def test_welch_psd_matches_phi_over_the_band():
+    # 40 independent 600 m profiles; the band-integrated Welch PSD (= variance in the band)
+    # is compared with the integral of phi(n) in octave bands. The tolerance is 3 standard
+    # errors of the mean over the seeds, so it tightens with more seeds and cannot be loose.
+    p = physics.RoadProfile(phi_n0=32e-6)
+    dx = 0.05
+    edges = np.array([0.04, 0.08, 0.16, 0.32, 0.64, 1.28, 2.5])
+    per_seed = []
+    truth = None
+    for seed in range(40):
+        rr = p.realise(0.0, 600.0, dx_m=dx, rng=np.random.default_rng(seed))
+        f, pxx = welch(rr.r[0], fs=1 / dx, nperseg=4096, window="hann")
+        band = [
+            np.trapezoid(pxx[(f >= a) & (f < b)], f[(f >= a) & (f < b)])
+            for a, b in zip(edges[:-1], edges[1:], strict=True)
+        ]
+        per_seed.append(band)
+        if truth is None:  # phi(n) = phi(n0) (n / n0)^-2 under the same quadrature
+            phi = p.psd(np.maximum(f, 1e-9))
+            truth = np.array(
+                [
+                    np.trapezoid(phi[(f >= a) & (f < b)], f[(f >= a) & (f < b)])
+                    for a, b in zip(edges[:-1], edges[1:], strict=True)
+                ]
+            )
+    per_seed = np.array(per_seed)
+    mean, sem = per_seed.mean(0), per_seed.std(0, ddof=1) / np.sqrt(len(per_seed))
+    # 3 standard errors, plus 2 % for the Hann window's leakage on a steep spectrum
+    assert np.all(np.abs(mean - truth) < 3 * sem + 0.02 * truth), (mean / truth, sem / truth)
+
+
+def test_variance_equals_sum_of_harmonic_powers():
+    rr = physics.RoadProfile(phi_n0=8e-6).realise(0.0, 500.0, rng=np.random.default_rng(1))
+    # each harmonic a cos(.) contributes a^2 / 2 over the profile period; the grid covers
+    # 2/3 of it, so the sample variance scatters: 10 % is ~4 sigma for ~900 harmonics
+    assert_allclose(rr.r[0].var(), np.sum(rr.amplitudes**2) / 2, rtol=0.1)
+
+
+def test_classes_and_lookup():
+    assert physics.phi_n0_of_class("good") == 4e-6
+    assert physics.road_class_of(4e-6) == "good"
+    assert physics.road_class_of(1e-3) == "very poor"
+    assert physics.RoadProfile.from_class("Very_Good").phi_n0 == 1e-6
+    with pytest.raises(physics.InputError, match="unknown road class 'bumpy'"):
+        physics.RoadProfile.from_class("bumpy")
+    with pytest.raises(physics.InputError, match="phi_n0"):
+        physics.RoadProfile(phi_n0=-1e-6)
+
+
+def test_tracks_identical_or_partially_coherent():
+    same = physics.RoadProfile(phi_n0=8e-6, coherence=1.0).realise(
+        0, 300, rng=np.random.default_rng(2)
+    )
+    assert_allclose(same.r[0], same.r[1], rtol=0, atol=0)
+    part = physics.RoadProfile(phi_n0=8e-6, coherence=0.5).realise(
+        0, 300, rng=np.random.default_rng(2)
+    )
+    # same PSD on both tracks, correlation near the coherence (sampling error ~0.1)
+    rho = np.corrcoef(part.r[0], part.r[1])[0, 1]
+    assert abs(rho - 0.5) < 0.25
+
+
+def test_bump_shape_and_grid_matches_direct_sum():
+    bump = physics.Bump(x_m=0.0, height_m=0.03, length_m=0.5)
+    p = physics.RoadProfile(phi_n0=4e-6, bumps=(bump,), seed=5)
+    rr = p.realise(-10.0, 40.0)
+    r, dr = rr.elevation(rr.x_m[::37])
+    assert_allclose(r, rr.r[:, ::37], atol=1e-12)
+    assert_allclose(dr, rr.dr[:, ::37], atol=1e-10)
+    flat = physics.RoadProfile(bumps=(bump,)).realise(-1.0, 2.0, dx_m=0.01)
+    assert_allclose(flat.r[0].max(), 0.03, rtol=1e-3)
+    assert flat.r[0][flat.x_m < 0].max() == 0.0
+
+
+def test_grid_too_coarse_for_band_is_refused():
+    with pytest.raises(physics.InputError, match="dx_m"):
+        physics.RoadProfile(phi_n0=4e-6).realise(0, 10, dx_m=0.2)
