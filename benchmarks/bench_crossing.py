@@ -1,0 +1,118 @@
+"""Wall time of one default HS20 crossing (good road, 20 m/s) and where the time goes.
+
+Run: ``.venv/bin/python benchmarks/bench_crossing.py [--repeats N] [--json]``.
+Reports medians over repeats of: building the bridge's modal model (once per
+bridge or corrosion state), the set-up of a crossing (road realisation, wheel
+line functions, vehicle matrices), the compiled RK4 integration, and the
+rainflow / S_re post-processing; plus a batch of 256 crossings for throughput.
+The first call's numba compilation (or cache load) is reported separately.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+import physics
+from physics import solver
+
+
+def _median_time(fn, repeats: int) -> float:
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(ts))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=15)
+    ap.add_argument("--batch", type=int, default=256)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+
+    t0 = time.perf_counter()
+    physics.GirderBridge().modal  # noqa: B018 - warm scipy
+    bridge_build = _median_time(lambda: physics.GirderBridge().modal, 5)
+    bridge = physics.GirderBridge()
+    truck = physics.HS20Truck()
+    road = physics.RoadProfile.from_class("good", seed=1)
+    t0 = time.perf_counter()
+    c = physics.simulate(bridge, truck, road, 20.0)
+    first_call = time.perf_counter() - t0
+
+    # split one crossing into its parts by timing the pieces the solver calls
+    from physics import _kernel
+
+    timings: dict[str, float] = {}
+    orig = _kernel.integrate
+
+    def timed_integrate(*a):
+        t = time.perf_counter()
+        orig(*a)
+        timings["integrate"] = time.perf_counter() - t
+
+    parts = {"total": [], "integrate": [], "cycles": []}
+    _kernel.integrate = timed_integrate
+    try:
+        for _ in range(args.repeats):
+            t = time.perf_counter()
+            c = physics.simulate(bridge, truck, road, 20.0)
+            parts["total"].append(time.perf_counter() - t)
+            parts["integrate"].append(timings["integrate"])
+            t = time.perf_counter()
+            c.__dict__.pop("_sre", None)
+            _ = c.s_re
+            parts["cycles"].append(time.perf_counter() - t)
+    finally:
+        _kernel.integrate = orig
+    med = {k: float(np.median(v)) for k, v in parts.items()}
+    med["setup"] = med["total"] - med["integrate"]
+
+    rng = np.random.default_rng(0)
+    speeds = rng.uniform(10, 30, args.batch)
+    roads = [
+        physics.RoadProfile.from_class("good", seed=int(s))
+        for s in rng.integers(0, 2**31, args.batch)
+    ]
+
+    def run_batch():
+        cs = solver.simulate_batch(bridge, truck, roads, speeds)
+        return [x.s_re for x in cs]
+
+    batch_t = _median_time(run_batch, 3)
+    out = {
+        "machine_cores": __import__("os").cpu_count(),
+        "n_modes": bridge.modal.n_modes,
+        "n_steps": int(c.time.size - 1),
+        "dt_s": float(c.time[1] - c.time[0]),
+        "first_call_s (compile or cache load)": first_call,
+        "bridge_modal_build_s": bridge_build,
+        "crossing_total_s": med["total"],
+        "crossing_setup_s": med["setup"],
+        "crossing_integrate_s": med["integrate"],
+        "crossing_rainflow_s_re_s": med["cycles"],
+        "batch_size": args.batch,
+        "batch_wall_s (incl. rainflow)": batch_t,
+        "batch_crossings_per_s": args.batch / batch_t,
+        "s_re_mpa": c.s_re,
+    }
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        for k, v in out.items():
+            print(f"{k:40s} {v:.4g}" if isinstance(v, float) else f"{k:40s} {v}")
+        target = 0.5
+        print(
+            f"\none crossing: {med['total'] * 1e3:.1f} ms (target < {target * 1e3:.0f} ms): "
+            f"{'OK' if med['total'] < target else 'MISSED'}"
+        )
+
+
+if __name__ == "__main__":
+    main()
