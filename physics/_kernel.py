@@ -1,9 +1,10 @@
 """Compiled RK4 kernel of the coupled vehicle–bridge equations (Eq. 1 of Zhang & Yuan 2014).
 
 One call integrates a batch of crossings; ``numba.prange`` spreads them over
-the cores and each crossing runs for its own number of steps, so crossings of
-different duration waste no work on padding. Per stage and wheel the kernel
-samples the bridge line functions (Hermite in x), the road grid (cubic Hermite
+the cores and each crossing runs for its own number of steps with its own
+step, so crossings of different duration waste no work on padding. Per stage
+and wheel the kernel samples the bridge line functions (Hermite in x, stored
+per element as six contiguous coefficient rows), the road grid (cubic Hermite
 with exact slopes), forms the tyre force from the relative displacement and
 velocity, clips it at zero (lift-off), and accumulates modal and vehicle forces.
 All arrays are float64; shapes are documented in :func:`integrate`.
@@ -14,10 +15,31 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["integrate"]
+__all__ = ["integrate", "element_blocks"]
 
 
-@njit(cache=True, inline="always")
+def element_blocks(lines: np.ndarray) -> np.ndarray:
+    """(..., 3, n_nodes, K) line arrays -> (..., n_el, 6, K) per-element coefficient blocks.
+
+    Rows: A_e, B_e, A_e+1, B_e+1, C_e, C_e+1 (Hermite values, Hermite slopes, linear part).
+    """
+    a, b, c = lines[..., 0, :, :], lines[..., 1, :, :], lines[..., 2, :, :]
+    return np.ascontiguousarray(
+        np.stack(
+            [
+                a[..., :-1, :],
+                b[..., :-1, :],
+                a[..., 1:, :],
+                b[..., 1:, :],
+                c[..., :-1, :],
+                c[..., 1:, :],
+            ],
+            axis=-2,
+        )
+    )
+
+
+@njit(cache=True, fastmath=True, inline="always")
 def _road(rg, drg, gx0, gdx, x):
     g = (x - gx0) / gdx
     n = rg.shape[0]
@@ -33,150 +55,29 @@ def _road(rg, drg, gx0, gdx, x):
         s = 1.0
     s2 = s * s
     s3 = s2 * s
-    h00 = 2 * s3 - 3 * s2 + 1
-    h10 = s3 - 2 * s2 + s
-    h01 = -2 * s3 + 3 * s2
-    h11 = s3 - s2
-    r = h00 * rg[j] + h10 * gdx * drg[j] + h01 * rg[j + 1] + h11 * gdx * drg[j + 1]
-    d00 = 6 * s2 - 6 * s
-    d10 = 3 * s2 - 4 * s + 1
-    d01 = -6 * s2 + 6 * s
-    d11 = 3 * s2 - 2 * s
-    dr = (d00 * rg[j] + d01 * rg[j + 1]) / gdx + d10 * drg[j] + d11 * drg[j + 1]
+    r = (
+        (2 * s3 - 3 * s2 + 1) * rg[j]
+        + (s3 - 2 * s2 + s) * gdx * drg[j]
+        + (-2 * s3 + 3 * s2) * rg[j + 1]
+        + (s3 - s2) * gdx * drg[j + 1]
+    )
+    dr = ((6 * s2 - 6 * s) * rg[j] + (-6 * s2 + 6 * s) * rg[j + 1]) / gdx + (
+        (3 * s2 - 4 * s + 1) * drg[j] + (3 * s2 - 2 * s) * drg[j + 1]
+    )
     return r, dr
 
 
-@njit(cache=True)
-def _deriv(
-    b,
-    t,
-    y,
-    dy,
-    record,
-    nm,
-    nv,
-    nw,
-    nd,
-    omega,
-    zeta,
-    lines,
-    le,
-    span,
-    n_el,
-    smodal,
-    minv_k,
-    minv_c,
-    minv_tt,
-    tmap,
-    kt,
-    ct,
-    ps,
-    wx,
-    track,
-    speed,
-    x0,
-    rg,
-    drg,
-    gx0,
-    gdx,
-    psi,
-    pw,
-    sig_out,
-    force_out,
-):
-    v = speed[b]
-    for k in range(nm):
-        dy[k] = y[nm + k]
-        dy[nm + k] = -2.0 * zeta[k] * omega[k] * y[nm + k] - omega[k] * omega[k] * y[k]
-    for d in range(nd):
-        sig = 0.0
-        for k in range(nm):
-            sig += smodal[d, k] * y[k]
-        sig_out[d] = sig
-    for i in range(nw):
-        xw = x0[b] + v * t - wx[b, i]
-        r, dr = _road(rg[b, track[b, i]], drg[b, track[b, i]], gx0[b], gdx, xw)
-        wb = 0.0
-        wbd = 0.0
-        on = (xw >= 0.0) and (xw <= span)
-        if on:
-            e = int(xw / le)
-            if e > n_el - 1:
-                e = n_el - 1
-            xi = xw / le - e
-            x2 = xi * xi
-            x3 = x2 * xi
-            h0 = 1 - 3 * x2 + 2 * x3
-            h1 = le * (xi - 2 * x2 + x3)
-            h2 = 3 * x2 - 2 * x3
-            h3 = le * (-x2 + x3)
-            g0 = (-6 * xi + 6 * x2) / le
-            g1 = 1 - 4 * xi + 3 * x2
-            g2 = (6 * xi - 6 * x2) / le
-            g3 = -2 * xi + 3 * x2
-            for k in range(nm):
-                a0 = lines[b, i, 0, e, k]
-                a1 = lines[b, i, 0, e + 1, k]
-                b0 = lines[b, i, 1, e, k]
-                b1 = lines[b, i, 1, e + 1, k]
-                c0 = lines[b, i, 2, e, k]
-                c1 = lines[b, i, 2, e + 1, k]
-                p = h0 * a0 + h1 * b0 + h2 * a1 + h3 * b1 + (1 - xi) * c0 + xi * c1
-                dp = g0 * a0 + g1 * b0 + g2 * a1 + g3 * b1 + (c1 - c0) / le
-                psi[i, k] = p
-                wb += p * y[k]
-                wbd += p * y[nm + k] + v * dp * y[k]
-        else:
-            for k in range(nm):
-                psi[i, k] = 0.0
-        u = 0.0
-        ud = 0.0
-        for j in range(nv):
-            u += tmap[b, i, j] * y[2 * nm + j]
-            ud += tmap[b, i, j] * y[2 * nm + nv + j]
-        p_i = ps[b, i] + kt[b, i] * (wb + r - u) + ct[b, i] * (wbd + v * dr - ud)
-        if p_i < 0.0:
-            p_i = 0.0
-        pw[i] = p_i
-        if on:
-            for k in range(nm):
-                dy[nm + k] -= psi[i, k] * p_i
-            if record:
-                for d in range(nd):
-                    kk = nm + d
-                    p = (
-                        h0 * lines[b, i, 0, e, kk]
-                        + h1 * lines[b, i, 1, e, kk]
-                        + h2 * lines[b, i, 0, e + 1, kk]
-                        + h3 * lines[b, i, 1, e + 1, kk]
-                        + (1 - xi) * lines[b, i, 2, e, kk]
-                        + xi * lines[b, i, 2, e + 1, kk]
-                    )
-                    sig_out[d] -= p * p_i
-    if record:
-        for i in range(nw):
-            force_out[i] = pw[i]
-    for j in range(nv):
-        acc = 0.0
-        for m in range(nv):
-            acc -= minv_k[b, j, m] * y[2 * nm + m] + minv_c[b, j, m] * y[2 * nm + nv + m]
-        for i in range(nw):
-            acc += minv_tt[b, j, i] * (pw[i] - ps[b, i])
-        dy[2 * nm + j] = y[2 * nm + nv + j]
-        dy[2 * nm + nv + j] = acc
-
-
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, fastmath=True)
 def integrate(
     dts,
     n_steps,
     record_every,
     omega,
     zeta,
-    lines,
+    blocks,
+    line_of,
     le,
     span,
-    n_el,
     smodal,
     minv_k,
     minv_c,
@@ -197,203 +98,161 @@ def integrate(
     out_stress,
     out_force,
     out_q,
+    out_min_force,
 ):
     """Integrate ``B`` crossings with fixed-step RK4.
 
-    Shapes: ``dts`` (B,) time steps; ``omega, zeta`` (M,); ``lines`` (B, W, 3, n_nodes, M + D); ``smodal`` (D, M);
+    Shapes: ``dts, speed, x0, gx0`` (B,); ``n_steps`` (B,) int; ``omega, zeta`` (M,);
+    ``blocks`` (B, L, n_el, 6, M + D) line coefficients of L distinct wheel lines;
+    ``line_of`` (B, W) int, the line of each wheel; ``smodal`` (D, M);
     ``minv_k, minv_c`` (B, V, V); ``minv_tt`` (B, V, W); ``tmap`` (B, W, V);
-    ``kt, ct, ps, wx`` (B, W); ``track`` (B, W) int; ``speed, x0, gx0`` (B,);
-    ``n_steps`` (B,) int; ``y0`` (B, 2M + 2V); ``rg, drg`` (B, 2, G).
-    Outputs, written at every ``record_every``-th step: ``out_stress`` (B, R, D),
-    ``out_force`` (B, R, W), ``out_q`` (B, R, M) or (0, 0, 0) to skip.
+    ``kt, ct, ps, wx`` (B, W); ``track`` (B, W) int; ``y0`` (B, 2M + 2V);
+    ``rg, drg`` (B, 2, G) road grids. Outputs, every ``record_every``-th step:
+    ``out_stress`` (B, R, D); ``out_force`` (B, R, W) and ``out_q`` (B, R, M), each
+    skipped when given with a zero leading dimension; ``out_min_force`` (B,).
     """
-    nb = lines.shape[0]
-    nw = lines.shape[1]
+    nb = blocks.shape[0]
+    n_el = blocks.shape[2]
+    nw = line_of.shape[1]
     nm = omega.shape[0]
     nd = smodal.shape[0]
     nv = minv_k.shape[1]
     keep_q = out_q.shape[0] > 0
+    keep_f = out_force.shape[0] > 0
     for b in prange(nb):
         ny = 2 * nm + 2 * nv
         y = y0[b].copy()
         yt = np.empty(ny)
-        k1 = np.empty(ny)
-        k2 = np.empty(ny)
-        k3 = np.empty(ny)
-        k4 = np.empty(ny)
+        kk = np.empty((4, ny))
         psi = np.zeros((nw, nm))
         pw = np.zeros(nw)
         sig = np.zeros(nd)
-        frc = np.zeros(nw)
         ns = n_steps[b]
         dt = dts[b]
+        v = speed[b]
+        pmin = np.inf
         for n in range(ns + 1):
             t = n * dt
-            rec = (n % record_every) == 0
-            _deriv(
-                b,
-                t,
-                y,
-                k1,
-                rec,
-                nm,
-                nv,
-                nw,
-                nd,
-                omega,
-                zeta,
-                lines,
-                le,
-                span,
-                n_el,
-                smodal,
-                minv_k,
-                minv_c,
-                minv_tt,
-                tmap,
-                kt,
-                ct,
-                ps,
-                wx,
-                track,
-                speed,
-                x0,
-                rg,
-                drg,
-                gx0,
-                gdx,
-                psi,
-                pw,
-                sig,
-                frc,
-            )
-            if rec:
-                r = n // record_every
-                for d in range(nd):
-                    out_stress[b, r, d] = sig[d]
+            for st in range(4):
+                if st == 0:
+                    ts = t
+                    for j in range(ny):
+                        yt[j] = y[j]
+                elif st == 3:
+                    ts = t + dt
+                    for j in range(ny):
+                        yt[j] = y[j] + dt * kk[2, j]
+                else:
+                    ts = t + 0.5 * dt
+                    for j in range(ny):
+                        yt[j] = y[j] + 0.5 * dt * kk[st - 1, j]
+                rec = st == 0 and (n % record_every) == 0
+                dy = kk[st]
+                # bridge: modal damping and stiffness
+                for k in range(nm):
+                    dy[k] = yt[nm + k]
+                    dy[nm + k] = -2.0 * zeta[k] * omega[k] * yt[nm + k] - omega[k] ** 2 * yt[k]
+                if rec:
+                    for d in range(nd):
+                        s = 0.0
+                        for k in range(nm):
+                            s += smodal[d, k] * yt[k]
+                        sig[d] = s
+                # wheels: road, deck, tyre force with lift-off
                 for i in range(nw):
-                    out_force[b, r, i] = frc[i]
-                if keep_q:
-                    for k in range(nm):
-                        out_q[b, r, k] = y[k]
+                    xw = x0[b] + v * ts - wx[b, i]
+                    r, dr = _road(rg[b, track[b, i]], drg[b, track[b, i]], gx0[b], gdx, xw)
+                    wb = 0.0
+                    wbd = 0.0
+                    on = (xw >= 0.0) and (xw <= span)
+                    if on:
+                        e = int(xw / le)
+                        if e > n_el - 1:
+                            e = n_el - 1
+                        xi = xw / le - e
+                        x2 = xi * xi
+                        x3 = x2 * xi
+                        h0 = 1 - 3 * x2 + 2 * x3
+                        h1 = le * (xi - 2 * x2 + x3)
+                        h2 = 3 * x2 - 2 * x3
+                        h3 = le * (-x2 + x3)
+                        l0 = 1.0 - xi
+                        g0 = (-6 * xi + 6 * x2) / le
+                        g1 = 1 - 4 * xi + 3 * x2
+                        g2 = (6 * xi - 6 * x2) / le
+                        g3 = -2 * xi + 3 * x2
+                        blk = blocks[b, line_of[b, i], e]
+                        for k in range(nm):
+                            p = (
+                                h0 * blk[0, k]
+                                + h1 * blk[1, k]
+                                + h2 * blk[2, k]
+                                + h3 * blk[3, k]
+                                + l0 * blk[4, k]
+                                + xi * blk[5, k]
+                            )
+                            dp = (
+                                g0 * blk[0, k]
+                                + g1 * blk[1, k]
+                                + g2 * blk[2, k]
+                                + g3 * blk[3, k]
+                                + (blk[5, k] - blk[4, k]) / le
+                            )
+                            psi[i, k] = p
+                            wb += p * yt[k]
+                            wbd += p * yt[nm + k] + v * dp * yt[k]
+                    u = 0.0
+                    ud = 0.0
+                    for j in range(nv):
+                        u += tmap[b, i, j] * yt[2 * nm + j]
+                        ud += tmap[b, i, j] * yt[2 * nm + nv + j]
+                    p_i = ps[b, i] + kt[b, i] * (wb + r - u) + ct[b, i] * (wbd + v * dr - ud)
+                    if p_i < 0.0:
+                        p_i = 0.0
+                    pw[i] = p_i
+                    if on:
+                        for k in range(nm):
+                            dy[nm + k] -= psi[i, k] * p_i
+                        if rec:
+                            for d in range(nd):
+                                kd = nm + d
+                                sig[d] -= p_i * (
+                                    h0 * blk[0, kd]
+                                    + h1 * blk[1, kd]
+                                    + h2 * blk[2, kd]
+                                    + h3 * blk[3, kd]
+                                    + l0 * blk[4, kd]
+                                    + xi * blk[5, kd]
+                                )
+                # vehicle: M^-1 (-K x - C x' + T^T (P - P_s))
+                for j in range(nv):
+                    acc = 0.0
+                    for m in range(nv):
+                        acc -= (
+                            minv_k[b, j, m] * yt[2 * nm + m] + minv_c[b, j, m] * yt[2 * nm + nv + m]
+                        )
+                    for i in range(nw):
+                        acc += minv_tt[b, j, i] * (pw[i] - ps[b, i])
+                    dy[2 * nm + j] = yt[2 * nm + nv + j]
+                    dy[2 * nm + nv + j] = acc
+                if st == 0:
+                    for i in range(nw):
+                        if pw[i] < pmin:
+                            pmin = pw[i]
+                    if rec:
+                        rr = n // record_every
+                        for d in range(nd):
+                            out_stress[b, rr, d] = sig[d]
+                        if keep_f:
+                            for i in range(nw):
+                                out_force[b, rr, i] = pw[i]
+                        if keep_q:
+                            for k in range(nm):
+                                out_q[b, rr, k] = y[k]
+                    if n == ns:
+                        break
             if n == ns:
                 break
             for j in range(ny):
-                yt[j] = y[j] + 0.5 * dt * k1[j]
-            _deriv(
-                b,
-                t + 0.5 * dt,
-                yt,
-                k2,
-                False,
-                nm,
-                nv,
-                nw,
-                nd,
-                omega,
-                zeta,
-                lines,
-                le,
-                span,
-                n_el,
-                smodal,
-                minv_k,
-                minv_c,
-                minv_tt,
-                tmap,
-                kt,
-                ct,
-                ps,
-                wx,
-                track,
-                speed,
-                x0,
-                rg,
-                drg,
-                gx0,
-                gdx,
-                psi,
-                pw,
-                sig,
-                frc,
-            )
-            for j in range(ny):
-                yt[j] = y[j] + 0.5 * dt * k2[j]
-            _deriv(
-                b,
-                t + 0.5 * dt,
-                yt,
-                k3,
-                False,
-                nm,
-                nv,
-                nw,
-                nd,
-                omega,
-                zeta,
-                lines,
-                le,
-                span,
-                n_el,
-                smodal,
-                minv_k,
-                minv_c,
-                minv_tt,
-                tmap,
-                kt,
-                ct,
-                ps,
-                wx,
-                track,
-                speed,
-                x0,
-                rg,
-                drg,
-                gx0,
-                gdx,
-                psi,
-                pw,
-                sig,
-                frc,
-            )
-            for j in range(ny):
-                yt[j] = y[j] + dt * k3[j]
-            _deriv(
-                b,
-                t + dt,
-                yt,
-                k4,
-                False,
-                nm,
-                nv,
-                nw,
-                nd,
-                omega,
-                zeta,
-                lines,
-                le,
-                span,
-                n_el,
-                smodal,
-                minv_k,
-                minv_c,
-                minv_tt,
-                tmap,
-                kt,
-                ct,
-                ps,
-                wx,
-                track,
-                speed,
-                x0,
-                rg,
-                drg,
-                gx0,
-                gdx,
-                psi,
-                pw,
-                sig,
-                frc,
-            )
-            for j in range(ny):
-                y[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+                y[j] += dt / 6.0 * (kk[0, j] + 2.0 * kk[1, j] + 2.0 * kk[2, j] + kk[3, j])
+        out_min_force[b] = pmin

@@ -22,7 +22,8 @@ class Crossing:
     ----------
     time : array (n_t,) s.
     stress : array (n_t, n_details) bending stress at the details, MPa, tension positive.
-    tyre_force : array (n_t, n_wheels) contact forces, N (0 while a tyre is airborne).
+    tyre_force : array (n_t, n_wheels) contact forces, N (0 while a tyre is airborne),
+        or ``None`` if not kept; ``min_tyre_force_n`` is always kept.
     front_axle_x : array (n_t,) front-axle position, m (0 = bridge entrance).
     static_peak_stress : array (n_details,) peak of the static (crawl, flat road) stress, MPa.
     speed_mps, vehicle_name, phi_n0, lateral_y_m : inputs, for the record.
@@ -40,6 +41,7 @@ class Crossing:
     phi_n0: float
     lateral_y_m: float
     cycle_options: CycleOptions = field(default_factory=CycleOptions)
+    min_tyre_force_n: float = float("nan")
     modal: np.ndarray | None = None
     detail_names: tuple[str, ...] = ()
     _bridge: object = field(default=None, repr=False)
@@ -92,7 +94,8 @@ class Crossing:
         return self._sre[:, 1].copy()
 
     def min_tyre_force(self) -> float:
-        return float(self.tyre_force.min())
+        """Smallest tyre contact force over the crossing, N (0: some tyre lifted off)."""
+        return self.min_tyre_force_n
 
     def summary(self) -> dict:
         """Plain-Python summary (what ``bridgelife simulate --json`` prints)."""

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+import scipy.fft as sp_fft
 
 from ._validate import finite, fraction, non_negative, positive
 from .errors import InputError
@@ -167,9 +168,9 @@ class RoadProfile:
         """Draw one realisation of the profile on a grid covering ``[x_start, x_start + length]``.
 
         The harmonics of Eq. (3) are taken at ``n_k = k dn`` with ``dn = 1 / (N dx)``
-        and ``N`` the smallest power of two with ``N dx >= 1.5 length``, so the
+        and ``N`` the smallest power of two with ``N dx >= length``, so the
         profile never repeats over the grid, and the sum is evaluated exactly by
-        an inverse FFT (the same numbers as the direct sum, at ``O(N log N)``).
+        a real inverse FFT (the same numbers as the direct sum, at ``O(N log N)``).
 
         Parameters
         ----------
@@ -186,7 +187,7 @@ class RoadProfile:
             )
         rng = rng if rng is not None else np.random.default_rng(self.seed)
         n_pts = int(np.ceil(length_m / dx_m)) + 2
-        n_fft = 1 << int(np.ceil(np.log2(1.5 * n_pts)))
+        n_fft = 1 << int(np.ceil(np.log2(n_pts)))
         dn = 1.0 / (n_fft * dx_m)
         k = np.arange(int(np.ceil(self.n_min / dn)), int(np.floor(self.n_max / dn)) + 1)
         n = k * dn
@@ -197,16 +198,20 @@ class RoadProfile:
         r = np.zeros((2, n_pts))
         dr = np.zeros((2, n_pts))
         if self.phi_n0 > 0 and n.size:
-            spec = np.zeros((2, n_fft), complex)
-            spec[:, k] = amp * np.exp(1j * (theta + 2 * np.pi * n * x_start_m))
-            z = np.fft.ifft(spec, axis=-1)[:, :n_pts] * n_fft
-            dz = (
-                np.fft.ifft(spec * (2j * np.pi * np.arange(n_fft) * dn), axis=-1)[:, :n_pts] * n_fft
-            )
+            # x_j = sum_k a_k cos(2 pi k j / N + phase_k) is irfft of X_k = (N / 2) a_k e^(i phase_k)
+            tracks = 1 if c == 1.0 else 2
+            spec = np.zeros((2 * tracks, n_fft // 2 + 1), complex)
+            ph = amp * np.exp(1j * (theta[:tracks] + 2 * np.pi * n * x_start_m)) * (n_fft / 2)
+            spec[:tracks, k] = ph
+            spec[tracks:, k] = ph * (2j * np.pi * n)
+            z = sp_fft.irfft(spec, n=n_fft, axis=-1, workers=-1)[:, :n_pts]
             s2 = np.sqrt(max(0.0, 1.0 - c * c))
-            r[0], dr[0] = z[0].real, dz[0].real
-            r[1] = c * z[0].real + s2 * z[1].real
-            dr[1] = c * dz[0].real + s2 * dz[1].real
+            r[0], dr[0] = z[0], z[tracks]
+            if tracks == 1:
+                r[1], dr[1] = z[0], z[1]
+            else:
+                r[1] = c * z[0] + s2 * z[1]
+                dr[1] = c * z[2] + s2 * z[3]
         for b in self.bumps:
             rb, db = b.elevation(x)
             r += rb

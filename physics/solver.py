@@ -27,7 +27,14 @@ from .errors import InputError, TimeStepWarning
 from .road import RoadProfile
 from .vehicles import VehicleModel
 
-__all__ = ["SolverOptions", "simulate", "simulate_batch", "default_dt", "static_stress_history"]
+__all__ = [
+    "SolverOptions",
+    "simulate",
+    "simulate_batch",
+    "simulate_summaries",
+    "default_dt",
+    "static_stress_history",
+]
 
 log = logging.getLogger(__name__)
 
@@ -141,6 +148,7 @@ def simulate_batch(
     options: SolverOptions | None = None,
     cycle_options: CycleOptions | None = None,
     keep_modal: bool = False,
+    keep_forces: bool = True,
     **option_overrides,
 ) -> list[Crossing]:
     """Integrate many crossings together; returns one :class:`Crossing` each, in order.
@@ -155,18 +163,89 @@ def simulate_batch(
         A single generator is split into independent children, one per crossing.
     options : :class:`SolverOptions`; keyword overrides (``dt=...``) are applied on top.
     keep_modal : keep the modal coordinates (needed for ``Crossing.displacement``).
+    keep_forces : keep the tyre-force histories (their minimum is always kept).
 
     Raises
     ------
     InputError
         For a non-positive or non-finite speed, a bad lane, dt or option.
     """
-    from ._kernel import integrate
+    cyc = cycle_options or CycleOptions()
+    prep = _prepare(
+        bridge, vehicles, roads, speeds, lane, lateral_offset_m, rng, options, option_overrides
+    )
+    results: list[Crossing | None] = [None] * prep.n
+    names = tuple(d.name for d in bridge.modal.details)
+    for idx in prep.groups():
+        g = _run_group(
+            bridge, bridge.modal, idx, *prep.args(idx), keep_modal, keep_forces, prep.line_cache
+        )
+        for k, i in enumerate(idx):
+            m = int(g.lengths()[k])
+            t = np.arange(m) * g.dt[k] * g.record_every
+            results[i] = Crossing(
+                time=t,
+                stress=g.stress[k, :m].copy(),
+                tyre_force=g.force[k, :m].copy() if keep_forces else None,
+                front_axle_x=g.x0[k] + prep.speeds[i] * t,
+                static_peak_stress=g.static_peak[k],
+                speed_mps=float(prep.speeds[i]),
+                vehicle_name=prep.vehicles[i].name,
+                phi_n0=float(prep.roads[i].phi_n0),
+                lateral_y_m=float(g.lateral_y[k]),
+                cycle_options=cyc,
+                min_tyre_force_n=float(g.min_force[k]),
+                modal=g.modal[k, :m].copy() if keep_modal else None,
+                detail_names=names,
+                _bridge=bridge,
+                _vehicle=prep.vehicles[i],
+            )
+    return results  # type: ignore[return-value]
 
+
+@dataclass
+class _Prepared:
+    """Validated, per-crossing inputs of a batch."""
+
+    n: int
+    speeds: np.ndarray
+    vehicles: list
+    roads: list
+    lanes: list
+    offsets: list
+    centres: np.ndarray
+    rngs: list
+    dts: np.ndarray
+    opts: SolverOptions
+    line_cache: dict
+
+    def groups(self) -> list[list[int]]:
+        """Crossings whose vehicles share DOF and wheel counts run in one kernel call."""
+        out: dict[tuple[int, int], list[int]] = {}
+        for i, v in enumerate(self.vehicles):
+            out.setdefault((v.n_dof, v.n_wheels), []).append(i)
+        return list(out.values())
+
+    def args(self, idx: list[int]) -> tuple:
+        return (
+            self.vehicles,
+            self.roads,
+            self.speeds,
+            self.lanes,
+            self.offsets,
+            self.centres,
+            self.rngs,
+            self.dts[idx],
+            self.opts,
+        )
+
+
+def _prepare(
+    bridge, vehicles, roads, speeds, lane, lateral_offset_m, rng, options, option_overrides
+) -> _Prepared:
     opts = options or SolverOptions()
     if option_overrides:
         opts = SolverOptions(**{**opts.__dict__, **option_overrides})
-    cyc = cycle_options or CycleOptions()
     sp = np.atleast_1d(np.asarray(speeds, dtype=float))
     n = sp.size
     for s in sp:
@@ -188,40 +267,116 @@ def simulate_batch(
     # each crossing gets its own step (from its own vehicle when automatic), so a crossing
     # gives the same numbers alone or in any batch
     dts = np.empty(n)
-    for i, v in enumerate(vehs):
-        dts[i] = opts.dt if opts.dt is not None else default_dt(bridge, [v], opts.points_per_period)
-    checked: set[int] = set()
+    checked: dict[int, float] = {}
     for i, v in enumerate(vehs):
         if id(v) not in checked:
-            checked.add(id(v))
-            _check_dt(float(dts[i]), bridge, [v])
+            d = opts.dt if opts.dt is not None else default_dt(bridge, [v], opts.points_per_period)
+            _check_dt(float(d), bridge, [v])
+            checked[id(v)] = d
+        dts[i] = checked[id(v)]
+    return _Prepared(n, sp, vehs, rds, lanes, offs, centres, rngs, dts, opts, {})
+
+
+def simulate_summaries(
+    bridge,
+    vehicles: VehicleModel | Sequence[VehicleModel],
+    roads: RoadProfile | Sequence[RoadProfile],
+    speeds: float | Sequence[float] | np.ndarray,
+    *,
+    lane: int | Sequence[int] = 0,
+    lateral_offset_m: float | Sequence[float] = 0.0,
+    rng: np.random.Generator | Sequence[np.random.Generator] | None = None,
+    options: SolverOptions | None = None,
+    cycle_options: CycleOptions | None = None,
+    chunk_size: int = 256,
+    progress: bool = False,
+    **option_overrides,
+):
+    """Many crossings, summarised without keeping their histories.
+
+    Crossings are integrated ``chunk_size`` at a time; rainflow counting and S_re
+    run compiled over each chunk, and only one chunk's stress histories exist
+    at once. Results equal :func:`simulate_batch` (same seeds, same numbers).
+
+    Returns
+    -------
+    pandas.DataFrame, one row per crossing in input order: ``vehicle, speed_mps,
+    phi_n0, lane, lateral_y_m, s_re_mpa, n_cycles, peak_stress_mpa,
+    static_peak_stress_mpa, daf, min_tyre_force_kn`` (for the first detail; with
+    several details, columns for the others are suffixed ``:<detail name>``).
+    """
+    import pandas as pd
+
+    from ._rainflow import batch_sre
+
+    if int(chunk_size) < 1:
+        raise InputError(f"chunk_size must be >= 1, got {chunk_size}")
+    cyc = cycle_options or CycleOptions()
+    half_w = {"half": 0.5, "full": 1.0, "ignore": 0.0}[cyc.half_cycles]
+    prep = _prepare(
+        bridge, vehicles, roads, speeds, lane, lateral_offset_m, rng, options, option_overrides
+    )
     mm = bridge.modal
-    results: list[Crossing | None] = [None] * n
-    groups: dict[tuple[int, int], list[int]] = {}
-    for i, v in enumerate(vehs):
-        groups.setdefault((v.n_dof, v.n_wheels), []).append(i)
-    line_cache: dict[float, np.ndarray] = {}
-    for idx in groups.values():
-        _run_group(
-            bridge,
-            mm,
-            idx,
-            vehs,
-            rds,
-            sp,
-            lanes,
-            offs,
-            centres,
-            rngs,
-            dts[idx],
-            opts,
-            cyc,
-            keep_modal,
-            line_cache,
-            results,
-            integrate,
-        )
-    return results  # type: ignore[return-value]
+    names = [d.name for d in mm.details]
+    cols: dict[str, np.ndarray] = {}
+    per_detail = ("s_re_mpa", "n_cycles", "peak_stress_mpa", "static_peak_stress_mpa", "daf")
+    for d, name in enumerate(names):
+        for c in per_detail:
+            cols[c if d == 0 else f"{c}:{name}"] = np.zeros(prep.n)
+    min_force = np.zeros(prep.n)
+    lat_all = np.zeros(prep.n)
+    chunks = [
+        g[j : j + int(chunk_size)] for g in prep.groups() for j in range(0, len(g), int(chunk_size))
+    ]
+    it = chunks
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(chunks, unit="chunk", desc=f"{prep.n} crossings")
+    for idx in it:
+        g = _run_group(bridge, mm, idx, *prep.args(idx), False, False, prep.line_cache)
+        lengths = g.lengths()
+        for d, name in enumerate(names):
+            sfx = "" if d == 0 else f":{name}"
+            hist = np.ascontiguousarray(g.stress[:, :, d])
+            s_re, n_c = batch_sre(
+                hist,
+                lengths,
+                float(cyc.m),
+                float(cyc.cutoff_mpa),
+                float(cyc.cutoff_fraction),
+                half_w,
+            )
+            peak = np.array([hist[k, : lengths[k]].max() for k in range(len(idx))])
+            cols["s_re_mpa" + sfx][idx] = s_re
+            cols["n_cycles" + sfx][idx] = n_c
+            cols["peak_stress_mpa" + sfx][idx] = peak
+            cols["static_peak_stress_mpa" + sfx][idx] = g.static_peak[:, d]
+            cols["daf" + sfx][idx] = peak / g.static_peak[:, d]
+        min_force[idx] = g.min_force
+        lat_all[idx] = g.lateral_y
+    return pd.DataFrame(
+        {
+            "vehicle": [v.name for v in prep.vehicles],
+            "speed_mps": prep.speeds,
+            "phi_n0": [float(r.phi_n0) for r in prep.roads],
+            "lane": [int(x) for x in prep.lanes],
+            "lateral_y_m": lat_all,
+            **cols,
+            "min_tyre_force_kn": min_force / 1e3,
+        }
+    )
+
+
+def _vehicle_arrays(v: VehicleModel, cache: dict) -> tuple:
+    key = id(v)
+    if key not in cache:
+        if v.n_dof:
+            minv = np.linalg.inv(v.mass)
+            cache[key] = (minv @ v.stiffness, minv @ v.damping, minv @ v.wheel_map.T)
+        else:
+            cache[key] = (np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, v.n_wheels)))
+    return cache[key]
 
 
 def _run_group(
@@ -237,12 +392,12 @@ def _run_group(
     rngs,
     dt,
     opts,
-    cyc,
     keep_modal,
+    keep_forces,
     line_cache,
-    results,
-    integrate,
-) -> None:
+) -> _GroupResult:
+    from ._kernel import element_blocks, integrate
+
     nb = len(idx)
     v0 = vehs[idx[0]]
     nv, nw, nm, nd = v0.n_dof, v0.n_wheels, mm.n_modes, len(mm.details)
@@ -255,24 +410,30 @@ def _run_group(
     n_steps = np.ceil(durations / dt - 1e-9).astype(np.int64)
     rec = int(opts.record_every)
     n_rec = int(n_steps.max()) // rec + 1
-    lines = np.empty((nb, nw, 3, spec.n_nodes, nm + nd))
     kt, ct, ps, wx = (np.empty((nb, nw)) for _ in range(4))
     track = np.empty((nb, nw), np.int64)
+    line_of = np.empty((nb, nw), np.int64)
     minv_k = np.empty((nb, nv, nv))
     minv_c = np.empty((nb, nv, nv))
     minv_tt = np.empty((nb, nv, nw))
     tmap = np.empty((nb, nw, nv))
     y0 = np.zeros((nb, 2 * nm + 2 * nv))
     lat = np.empty(nb)
+    veh_cache: dict = {}
+    wheel_lines: list[list[float]] = []
     reals = []
     for k, i in enumerate(idx):
         v = vehs[i]
         lat[k] = centres[lanes[i]] + float(offs[i])
+        ys: list[float] = []
         for w in range(nw):
             y = round(float(lat[k] + v.wheel_y_m[w]), 12)
+            if y not in ys:
+                ys.append(y)
+            line_of[k, w] = ys.index(y)
             if y not in line_cache:
-                line_cache[y] = bridge.wheel_line(y)
-            lines[k, w] = line_cache[y]
+                line_cache[y] = element_blocks(bridge.wheel_line(y))
+        wheel_lines.append(ys)
         kt[k], ct[k], ps[k], wx[k], track[k] = (
             v.tyre_stiffness,
             v.tyre_damping,
@@ -280,17 +441,16 @@ def _run_group(
             v.wheel_x_m,
             v.wheel_track,
         )
-        if nv:
-            minv = np.linalg.inv(v.mass)
-            minv_k[k], minv_c[k] = minv @ v.stiffness, minv @ v.damping
-            minv_tt[k] = minv @ v.wheel_map.T
-            tmap[k] = v.wheel_map
+        minv_k[k], minv_c[k], minv_tt[k] = _vehicle_arrays(v, veh_cache)
+        tmap[k] = v.wheel_map
         # The road extent depends only on the approach, the span and (for very long
         # vehicles) the vehicle, never on the speed or the batch: one seed, one road.
         margin = max(ROAD_MARGIN_M, v.length_m + 5.0)
-        x_lo = -opts.approach_m - margin
         real = rds[i].realise(
-            x_lo, opts.approach_m + span + 2 * margin, dx_m=opts.road_dx_m, rng=rngs[i]
+            -opts.approach_m - margin,
+            opts.approach_m + span + 2 * margin,
+            dx_m=opts.road_dx_m,
+            rng=rngs[i],
         )
         reals.append(real)
         if nv:
@@ -301,6 +461,11 @@ def _run_group(
                 ]
             )
             y0[k, 2 * nm : 2 * nm + nv] = v.equilibrium_on(r_start)
+    n_lines = max(len(ys) for ys in wheel_lines)
+    blocks = np.zeros((nb, n_lines, spec.n_elements, 6, nm + nd))
+    for k, ys in enumerate(wheel_lines):
+        for j, y in enumerate(ys):
+            blocks[k, j] = line_cache[y]
     n_grid = max(r.x_m.size for r in reals)
     rg = np.empty((nb, 2, n_grid))
     drg = np.zeros((nb, 2, n_grid))
@@ -310,18 +475,19 @@ def _run_group(
         rg[k, :, m_k:] = real.r[:, -1:]  # beyond its own end a road stays level
     gx0 = np.array([r.x_m[0] for r in reals])
     out_s = np.zeros((nb, n_rec, nd))
-    out_f = np.zeros((nb, n_rec, nw))
+    out_f = np.zeros((nb, n_rec, nw)) if keep_forces else np.zeros((0, 0, 0))
     out_q = np.zeros((nb, n_rec, nm)) if keep_modal else np.zeros((0, 0, 0))
+    out_min = np.zeros(nb)
     integrate(
         np.ascontiguousarray(dt, dtype=float),
         n_steps,
         rec,
         mm.omega,
         mm.zeta,
-        lines,
+        blocks,
+        line_of,
         spec.element_length_m,
         float(span),
-        spec.n_elements,
         mm.stress_modal_mpa,
         minv_k,
         minv_c,
@@ -342,28 +508,33 @@ def _run_group(
         out_s,
         out_f,
         out_q,
+        out_min,
     )
-    names = tuple(d.name for d in mm.details)
-    for k, i in enumerate(idx):
-        m = int(n_steps[k]) // rec + 1
-        t = np.arange(m) * dt[k] * rec
-        _, s_static = static_stress_history(bridge, vehs[i], float(lat[k]))
-        results[i] = Crossing(
-            time=t,
-            stress=out_s[k, :m].copy(),
-            tyre_force=out_f[k, :m].copy(),
-            front_axle_x=x0[k] + sp[i] * t,
-            static_peak_stress=s_static.max(axis=0),
-            speed_mps=float(sp[i]),
-            vehicle_name=vehs[i].name,
-            phi_n0=float(rds[i].phi_n0),
-            lateral_y_m=float(lat[k]),
-            cycle_options=cyc,
-            modal=out_q[k, :m].copy() if keep_modal else None,
-            detail_names=names,
-            _bridge=bridge,
-            _vehicle=vehs[i],
-        )
+    statics = np.array(
+        [
+            static_stress_history(bridge, vehs[i], float(lat[k]))[1].max(axis=0)
+            for k, i in enumerate(idx)
+        ]
+    )
+    return _GroupResult(idx, dt, n_steps, rec, x0, lat, out_s, out_f, out_q, out_min, statics)
+
+
+@dataclass
+class _GroupResult:
+    idx: list[int]
+    dt: np.ndarray
+    n_steps: np.ndarray
+    record_every: int
+    x0: np.ndarray
+    lateral_y: np.ndarray
+    stress: np.ndarray
+    force: np.ndarray
+    modal: np.ndarray
+    min_force: np.ndarray
+    static_peak: np.ndarray
+
+    def lengths(self) -> np.ndarray:
+        return (self.n_steps // self.record_every + 1).astype(np.int64)
 
 
 def simulate(
@@ -379,6 +550,7 @@ def simulate(
     options: SolverOptions | None = None,
     cycle_options: CycleOptions | None = None,
     keep_modal: bool = False,
+    keep_forces: bool = True,
     **option_overrides,
 ) -> Crossing:
     """One crossing (a batch of one); see :func:`simulate_batch` for the parameters."""
@@ -395,5 +567,6 @@ def simulate(
         options=options,
         cycle_options=cycle_options,
         keep_modal=keep_modal,
+        keep_forces=keep_forces,
         **option_overrides,
     )[0]

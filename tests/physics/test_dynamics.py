@@ -171,3 +171,39 @@ def test_batch_equals_one_at_a_time(paper_bridge, hs20):
         one = physics.simulate(paper_bridge, vehs[i], roads[i], speeds[i], lane=[0, 1, 0, 1][i])
         assert_allclose(batch[i].stress, one.stress, rtol=1e-12, atol=1e-12)
         assert batch[i].s_re == one.s_re
+
+
+def test_summaries_equal_full_crossings_and_compiled_rainflow_equals_library(paper_bridge, hs20):
+    rng = np.random.default_rng(3)
+    n = 9
+    roads = [physics.RoadProfile.from_class("poor", seed=int(s)) for s in rng.integers(0, 999, n)]
+    speeds = rng.uniform(8.0, 32.0, n)
+    vehs = [hs20 if k % 3 else physics.TwoAxleTruck() for k in range(n)]
+    full = physics.simulate_batch(paper_bridge, vehs, roads, speeds)
+    for chunk in (1, 4, 256):  # chunking changes nothing
+        df = physics.simulate_summaries(paper_bridge, vehs, roads, speeds, chunk_size=chunk)
+        assert list(df.vehicle) == [v.name for v in vehs]
+        # compiled batch rainflow (physics._rainflow) vs the rainflow library via Crossing
+        assert_allclose(df.s_re_mpa, [c.s_re for c in full], rtol=1e-12)
+        assert_allclose(df.n_cycles, [c.n_cycles for c in full], rtol=0)
+        assert_allclose(df.peak_stress_mpa, [c.peak_stress[0] for c in full], rtol=1e-12)
+        assert_allclose(df.daf, [c.daf[0] for c in full], rtol=1e-12)
+        assert_allclose(df.min_tyre_force_kn * 1e3, [c.tyre_force.min() for c in full], rtol=1e-12)
+
+
+def test_compiled_rainflow_equals_library_on_random_histories():
+    from physics._rainflow import batch_sre
+    from physics.cycles import equivalent_stress_range, rainflow_cycles
+
+    rng = np.random.default_rng(1)
+    x = np.cumsum(rng.normal(size=(40, 2000)), axis=1)
+    x[3, 100:200] = x[3, 100]  # a plateau
+    lengths = np.full(40, 2000)
+    lengths[5] = 700  # a shorter history in the same batch
+    for weight, policy in [(0.5, "half"), (1.0, "full"), (0.0, "ignore")]:
+        s, n = batch_sre(x, lengths, 3.0, 1.0, 0.0, weight)
+        for b in range(40):
+            r, c = rainflow_cycles(x[b, : lengths[b]], half_cycles=policy)
+            s_ref, n_ref = equivalent_stress_range(r, c, m=3.0, cutoff_mpa=1.0)
+            assert_allclose(s[b], s_ref, rtol=1e-12)
+            assert n[b] == n_ref

@@ -1,0 +1,90 @@
+"""Compiled rainflow counting and S_re for a batch of stress histories.
+
+The same three-point stack algorithm as ASTM E1049-85 section 5.4.4 (and the
+``rainflow`` package that :mod:`physics.cycles` wraps), run over all histories
+of a batch in parallel without a Python loop over cycles. Tested equal to the
+library on random histories.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = ["batch_sre"]
+
+
+@njit(cache=True)
+def _one(x, n, m, cut, half_w):
+    # reversals (plateaus collapsed) into a stack, cycles counted as they close
+    stack = np.empty(n + 1)
+    s_num = 0.0
+    s_cnt = 0.0
+    last = x[0]
+    direction = 0.0
+    stack[0] = x[0]
+    top = 1
+    for j in range(1, n + 1):
+        if j < n:
+            d = x[j] - last
+            if d == 0.0:
+                continue  # plateau
+            if direction == 0.0 or d * direction > 0.0:
+                direction = d  # still rising (or falling): no reversal yet
+                last = x[j]
+                continue
+            point = last  # the direction changed at 'last'
+            direction = d
+            last = x[j]
+        elif direction == 0.0:
+            break  # a constant history has no cycles
+        else:
+            point = last  # the end of the history closes the last excursion
+        stack[top] = point
+        top += 1
+        while top >= 3:
+            xr = abs(stack[top - 1] - stack[top - 2])
+            yr = abs(stack[top - 2] - stack[top - 3])
+            if xr < yr:
+                break
+            if top == 3:
+                if yr >= cut:
+                    s_num += half_w * yr**m
+                    s_cnt += half_w
+                stack[0] = stack[1]
+                stack[1] = stack[2]
+                top = 2
+            else:
+                if yr >= cut:
+                    s_num += yr**m
+                    s_cnt += 1.0
+                stack[top - 3] = stack[top - 1]
+                top -= 2
+    for j in range(top - 1):
+        yr = abs(stack[j + 1] - stack[j])
+        if yr >= cut:
+            s_num += half_w * yr**m
+            s_cnt += half_w
+    return s_num, s_cnt
+
+
+@njit(parallel=True, cache=True)
+def batch_sre(stress, lengths, m, cutoff_mpa, cutoff_fraction, half_weight):
+    """(S_re, N_c) of each history ``stress[b, :lengths[b]]`` (B, T) -> two arrays (B,).
+
+    ``half_weight`` is the count of a residual half cycle (0.5 ASTM, 1.0, or 0.0).
+    """
+    nb = stress.shape[0]
+    s_re = np.zeros(nb)
+    n_c = np.zeros(nb)
+    for b in prange(nb):
+        n = lengths[b]
+        x = stress[b, :n]
+        if n < 2:
+            continue
+        cut = max(cutoff_mpa, cutoff_fraction * (x.max() - x.min()))
+        num, cnt = _one(x, n, m, cut, half_weight)
+        if cnt > 0.0:
+            s_re[b] = (num / cnt) ** (1.0 / m)
+            n_c[b] = cnt
+    return s_re, n_c
