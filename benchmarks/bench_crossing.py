@@ -4,7 +4,10 @@ Run: ``.venv/bin/python benchmarks/bench_crossing.py [--repeats N] [--json]``.
 Reports medians over repeats of: building the bridge's modal model (once per
 bridge or corrosion state), the set-up of a crossing (road realisation, wheel
 line functions, vehicle matrices), the compiled RK4 integration, and the
-rainflow / S_re post-processing; plus a batch of 256 crossings for throughput.
+rainflow / S_re post-processing; plus a batch of 256 crossings (random speeds
+10–30 m/s, independent good roads) for throughput, through ``simulate_batch``
+(histories kept) and ``simulate_summaries`` (compiled rainflow, no histories),
+with the peak Python-heap memory (tracemalloc) of each.
 The first call's numba compilation (or cache load) is reported separately.
 """
 
@@ -86,6 +89,21 @@ def main() -> None:
         return [x.s_re for x in cs]
 
     batch_t = _median_time(run_batch, 3)
+
+    def run_summaries():
+        return solver.simulate_summaries(bridge, truck, roads, speeds, chunk_size=args.batch)
+
+    summ_t = _median_time(run_summaries, 3)
+    import tracemalloc
+
+    tracemalloc.start()
+    run_batch()
+    _, peak_full = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    tracemalloc.start()
+    run_summaries()
+    _, peak_summ = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
     out = {
         "machine_cores": __import__("os").cpu_count(),
         "n_modes": bridge.modal.n_modes,
@@ -100,6 +118,10 @@ def main() -> None:
         "batch_size": args.batch,
         "batch_wall_s (incl. rainflow)": batch_t,
         "batch_crossings_per_s": args.batch / batch_t,
+        "summaries_crossings_per_s (no histories kept)": args.batch / summ_t,
+        "peak_memory_batch_with_histories_mb": peak_full / 2**20,
+        "peak_memory_summaries_mb": peak_summ / 2**20,
+        "ratio_batch_to_scalar_per_crossing": med["total"] / (batch_t / args.batch),
         "s_re_mpa": c.s_re,
     }
     if args.json:

@@ -109,8 +109,18 @@ def build_parser() -> argparse.ArgumentParser:
         type=Path,
         default=None,
         metavar="FILE.png",
-        help="save a figure of the stress history and tyre forces",
+        help="save a figure of the stress history and tyre forces (one crossing) "
+        "or of S_re and DAF against speed (--batch)",
     )
+    sim.add_argument("--batch", type=int, default=None, metavar="N",
+                     help="run N crossings whose vehicle types, speeds and lanes are drawn from "
+                          "the scenario's [traffic] (fixed where --vehicle/--speed/--lane are "
+                          "given) and whose roads get independent phases; one row per crossing")
+    sim.add_argument("--chunk", type=int, default=256, metavar="K",
+                     help="crossings integrated together in one compiled call (default 256)")
+    sim.add_argument("--csv", type=Path, default=None, metavar="FILE.csv",
+                     help="also write the rows (--batch) or the summary to a CSV file")
+    sim.add_argument("--no-progress", action="store_true", help="no progress bar (--batch)")
     sim.set_defaults(func=cmd_simulate)
     return parser
 
@@ -124,6 +134,8 @@ def _scenario(args):
 def cmd_simulate(args) -> int:
     from physics import simulate
 
+    if args.batch is not None:
+        return _simulate_batch(args)
     sc = _scenario(args)
     bridge = sc.build_bridge()
     vehicle = sc.vehicle.build(args.vehicle)
@@ -170,6 +182,68 @@ def cmd_simulate(args) -> int:
         print(f"  DAF    = {out['daf']:.3f}")
         print(f"  min tyre force = {out['min_tyre_force_kn']:.1f} kN")
     return 0
+
+
+def _simulate_batch(args) -> int:
+    import numpy as np
+
+    from physics import InputError, simulate_summaries
+
+    if args.batch < 1:
+        raise InputError(f"--batch must be >= 1, got {args.batch}")
+    if args.chunk < 1:
+        raise InputError(f"--chunk must be >= 1, got {args.chunk}")
+    sc = _scenario(args)
+    bridge = sc.build_bridge()
+    rng = np.random.default_rng(args.seed)
+    draw = sc.traffic.sample_crossings(args.batch, rng)
+    names = [args.vehicle] * args.batch if args.vehicle else list(draw["vehicle"])
+    models = {n: sc.vehicle.build(n) for n in set(names)}
+    speeds = np.full(args.batch, args.speed) if args.speed is not None else draw["speed_mps"]
+    lanes = [args.lane] * args.batch if args.lane is not None else [int(x) for x in draw["lane"]]
+    road = sc.road.profile(span_m=bridge.span_m, road_class=args.road_class, phi_n0=args.phi_n0,
+                           bump_height_m=args.bump_height)
+    off = sc.simulation.lateral_offset_m if args.lateral_offset is None else args.lateral_offset
+    log.info("simulating %d crossings in chunks of %d", args.batch, args.chunk)
+    opts = sc.simulation.solver
+    if args.dt is not None:
+        from dataclasses import replace
+
+        opts = replace(opts, dt=args.dt)
+    df = simulate_summaries(
+        bridge, [models[n] for n in names], road, speeds, lane=lanes, lateral_offset_m=off,
+        rng=rng, options=opts, cycle_options=sc.cycles, chunk_size=args.chunk,
+        progress=not args.no_progress and sys.stderr.isatty(),
+    )
+    if args.csv:
+        df.to_csv(args.csv, index=False)
+    if args.plot:
+        _plot_batch(df, args.plot)
+    if args.json:
+        print(df.to_json(orient="records", indent=2))
+    else:
+        print(df.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    return 0
+
+
+def _plot_batch(df, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    for name, g in df.groupby("vehicle"):
+        ax[0].scatter(g.speed_mps, g.s_re_mpa, s=10, label=name)
+        ax[1].scatter(g.speed_mps, g.daf, s=10, label=name)
+    ax[0].set_xlabel("speed, m/s")
+    ax[0].set_ylabel("S_re, MPa")
+    ax[1].set_xlabel("speed, m/s")
+    ax[1].set_ylabel("DAF")
+    ax[0].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def _plot_crossing(c, path: Path) -> None:

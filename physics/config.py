@@ -21,6 +21,7 @@ from .errors import ConfigError, InputError
 from .road import Bump, RoadProfile, _norm_class
 from .section import Plate, PlateGirder
 from .solver import SolverOptions
+from .traffic import SpeedDistribution, Traffic
 from .vehicles import VEHICLES, VehicleModel, vehicle_from_name
 
 __all__ = [
@@ -289,6 +290,38 @@ class SimulationConfig:
         return cls(**t, solver=opts)
 
 
+def _traffic(table: dict) -> Traffic:
+    t = dict(
+        _check(
+            table,
+            "traffic",
+            {"adtt_per_lane": (list,), "growth_rate": _NUM, "mix": (dict,), "speed": (dict,)},
+        )
+    )
+    kw: dict = {}
+    if "adtt_per_lane" in t:
+        if not all(isinstance(a, _NUM) and not isinstance(a, bool) for a in t["adtt_per_lane"]):
+            raise ConfigError(
+                f"[traffic] adtt_per_lane must be numbers, got {t['adtt_per_lane']!r}"
+            )
+        kw["adtt_per_lane"] = tuple(float(a) for a in t["adtt_per_lane"])
+    if "growth_rate" in t:
+        kw["growth_rate"] = float(t["growth_rate"])
+    if "mix" in t:
+        kw["mix"] = {
+            k: float(v)
+            for k, v in _check(t["mix"], "traffic.mix", {k: _NUM for k in VEHICLES}).items()
+        }
+    if "speed" in t:
+        sp = _check(
+            t["speed"],
+            "traffic.speed",
+            {"kind": (str,), "mean": _NUM, "std": _NUM, "low": _NUM, "high": _NUM},
+        )
+        kw["speed"] = _wrap("traffic.speed", SpeedDistribution, **sp)
+    return _wrap("traffic", Traffic, **kw)
+
+
 def _cycles(table: dict) -> CycleOptions:
     t = _check(
         table,
@@ -307,6 +340,7 @@ class Scenario:
     road: RoadConfig = field(default_factory=RoadConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     cycles: CycleOptions = field(default_factory=CycleOptions)
+    traffic: Traffic = field(default_factory=Traffic)
     source: str = "<defaults>"
 
     def build_bridge(self) -> GirderBridge:
@@ -319,6 +353,7 @@ SECTIONS = {
     "road": RoadConfig.from_mapping,
     "simulation": SimulationConfig.from_mapping,
     "cycles": _cycles,
+    "traffic": _traffic,
 }
 
 
@@ -327,7 +362,14 @@ def scenario_from_mapping(data: dict, source: str = "<mapping>") -> Scenario:
     if unknown:
         raise ConfigError(f"{source}: unknown section(s) {unknown}; allowed: {sorted(SECTIONS)}")
     kw = {name: SECTIONS[name](data[name]) for name in SECTIONS if name in data}
-    return Scenario(**kw, source=source)
+    sc = Scenario(**kw, source=source)
+    n_lanes = sc.bridge.build().n_lanes
+    if len(sc.traffic.adtt_per_lane) != n_lanes:
+        raise ConfigError(
+            f"{source}: [traffic] adtt_per_lane has {len(sc.traffic.adtt_per_lane)} "
+            f"entries for a bridge with {n_lanes} lanes"
+        )
+    return sc
 
 
 def load_scenario(path: str | Path) -> Scenario:

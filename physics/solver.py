@@ -421,7 +421,13 @@ def _run_group(
     lat = np.empty(nb)
     veh_cache: dict = {}
     wheel_lines: list[list[float]] = []
-    reals = []
+    margins = [max(ROAD_MARGIN_M, vehs[i].length_m + 5.0) for i in idx]
+    n_grid = max(
+        int(np.ceil((opts.approach_m + span + 2 * mg) / opts.road_dx_m)) + 2 for mg in margins
+    )
+    rg = np.empty((nb, 2, n_grid))
+    drg = np.zeros((nb, 2, n_grid))
+    gx0 = np.empty(nb)
     for k, i in enumerate(idx):
         v = vehs[i]
         lat[k] = centres[lanes[i]] + float(offs[i])
@@ -445,14 +451,16 @@ def _run_group(
         tmap[k] = v.wheel_map
         # The road extent depends only on the approach, the span and (for very long
         # vehicles) the vehicle, never on the speed or the batch: one seed, one road.
-        margin = max(ROAD_MARGIN_M, v.length_m + 5.0)
         real = rds[i].realise(
-            -opts.approach_m - margin,
-            opts.approach_m + span + 2 * margin,
+            -opts.approach_m - margins[k],
+            opts.approach_m + span + 2 * margins[k],
             dx_m=opts.road_dx_m,
             rng=rngs[i],
         )
-        reals.append(real)
+        m_k = real.x_m.size
+        rg[k, :, :m_k], drg[k, :, :m_k] = real.r, real.dr
+        rg[k, :, m_k:] = real.r[:, -1:]  # beyond its own end a road stays level
+        gx0[k] = real.x_m[0]
         if nv:
             r_start = np.array(
                 [
@@ -466,14 +474,6 @@ def _run_group(
     for k, ys in enumerate(wheel_lines):
         for j, y in enumerate(ys):
             blocks[k, j] = line_cache[y]
-    n_grid = max(r.x_m.size for r in reals)
-    rg = np.empty((nb, 2, n_grid))
-    drg = np.zeros((nb, 2, n_grid))
-    for k, real in enumerate(reals):
-        m_k = real.x_m.size
-        rg[k, :, :m_k], drg[k, :, :m_k] = real.r, real.dr
-        rg[k, :, m_k:] = real.r[:, -1:]  # beyond its own end a road stays level
-    gx0 = np.array([r.x_m[0] for r in reals])
     out_s = np.zeros((nb, n_rec, nd))
     out_f = np.zeros((nb, n_rec, nw)) if keep_forces else np.zeros((0, 0, 0))
     out_q = np.zeros((nb, n_rec, nm)) if keep_modal else np.zeros((0, 0, 0))

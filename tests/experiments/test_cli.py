@@ -111,3 +111,66 @@ def test_console_script_help_and_error():
         text=True,
     )
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
+
+
+def test_simulate_batch_rows_json_and_csv(tmp_path, capsys):
+    csv = tmp_path / "rows.csv"
+    assert (
+        main(
+            [
+                "simulate",
+                "--config",
+                "experiments/configs/quick.toml",
+                "--batch",
+                "12",
+                "--seed",
+                "2",
+                "--json",
+                "--csv",
+                str(csv),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    rows = json.loads(capsys.readouterr().out)
+    assert len(rows) == 12
+    # drawn from the scenario's [traffic]: uniform 12-28 m/s, both vehicle types, both lanes
+    speeds = [r["speed_mps"] for r in rows]
+    assert min(speeds) >= 12.0 and max(speeds) <= 28.0 and len(set(speeds)) == 12
+    assert {r["lane"] for r in rows} <= {0, 1}
+    assert all(r["s_re_mpa"] > 0 for r in rows)
+    import pandas as pd
+
+    df = pd.read_csv(csv)
+    assert len(df) == 12 and list(df.s_re_mpa.round(9)) == [round(r["s_re_mpa"], 9) for r in rows]
+
+
+def test_simulate_batch_fixed_vehicle_and_speed(capsys):
+    assert (
+        main(
+            [
+                "simulate",
+                "--config",
+                "experiments/configs/quick.toml",
+                "--batch",
+                "3",
+                "--vehicle",
+                "two_axle",
+                "--speed",
+                "15",
+                "--json",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    rows = json.loads(capsys.readouterr().out)
+    assert {r["vehicle"] for r in rows} == {"two_axle"} and {r["speed_mps"] for r in rows} == {15.0}
+    # different road phases per crossing
+    assert len({r["s_re_mpa"] for r in rows}) == 3
+
+
+def test_simulate_batch_bad_n(capsys):
+    assert main(["simulate", "--config", "experiments/configs/quick.toml", "--batch", "0"]) == 2
+    assert "--batch must be >= 1" in capsys.readouterr().err
