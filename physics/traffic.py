@@ -150,4 +150,5 @@ def trucks_between(adtt0: float, growth_rate: float, t0_years: float, t1_years: 
     if abs(r) < 1e-12:
         return 365.0 * adtt0 * (t1_years - t0_years)
     lg = np.log1p(r)
-    return float(365.0 * adtt0 * ((1 + r) ** t1_years - (1 + r) ** t0_years) / lg)
+    # (1+r)^t1 - (1+r)^t0 without cancellation for small r
+    return float(365.0 * adtt0 * np.exp(t0_years * lg) * np.expm1((t1_years - t0_years) * lg) / lg)
