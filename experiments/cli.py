@@ -112,16 +112,58 @@ def build_parser() -> argparse.ArgumentParser:
         help="save a figure of the stress history and tyre forces (one crossing) "
         "or of S_re and DAF against speed (--batch)",
     )
-    sim.add_argument("--batch", type=int, default=None, metavar="N",
-                     help="run N crossings whose vehicle types, speeds and lanes are drawn from "
-                          "the scenario's [traffic] (fixed where --vehicle/--speed/--lane are "
-                          "given) and whose roads get independent phases; one row per crossing")
-    sim.add_argument("--chunk", type=int, default=256, metavar="K",
-                     help="crossings integrated together in one compiled call (default 256)")
-    sim.add_argument("--csv", type=Path, default=None, metavar="FILE.csv",
-                     help="also write the rows (--batch) or the summary to a CSV file")
+    sim.add_argument(
+        "--batch",
+        type=int,
+        default=None,
+        metavar="N",
+        help="run N crossings whose vehicle types, speeds and lanes are drawn from "
+        "the scenario's [traffic] (fixed where --vehicle/--speed/--lane are "
+        "given) and whose roads get independent phases; one row per crossing",
+    )
+    sim.add_argument(
+        "--chunk",
+        type=int,
+        default=256,
+        metavar="K",
+        help="crossings integrated together in one compiled call (default 256)",
+    )
+    sim.add_argument(
+        "--csv",
+        type=Path,
+        default=None,
+        metavar="FILE.csv",
+        help="also write the rows (--batch) or the summary to a CSV file",
+    )
     sim.add_argument("--no-progress", action="store_true", help="no progress bar (--batch)")
     sim.set_defaults(func=cmd_simulate)
+
+    det = sub.add_parser(
+        "deterioration",
+        help="per-block corrosion, S-N curve, road roughness and traffic",
+        description="Print (or plot) the scenario's deterioration schedule: for every stress "
+        "block the plate section loss (mm), the S-N curve in force at the detail "
+        "(category, A in MPa^3, CAFT in MPa), the road IRI (m/km) and phi(n0) "
+        "(m^3/cycle) with renovations, the joint bump (m) and the trucks per lane.",
+    )
+    _common(det)
+    det.add_argument(
+        "--random-corrosion",
+        action="store_true",
+        help="draw the corrosion constants A and B (lognormal, correlated) from "
+        "--seed instead of using their means",
+    )
+    det.add_argument(
+        "--csv",
+        type=Path,
+        default=None,
+        metavar="FILE.csv",
+        help="write the schedule to a CSV file",
+    )
+    det.add_argument(
+        "--plot", type=Path, default=None, metavar="FILE.png", help="save a figure of the schedule"
+    )
+    det.set_defaults(func=cmd_deterioration)
     return parser
 
 
@@ -201,8 +243,12 @@ def _simulate_batch(args) -> int:
     models = {n: sc.vehicle.build(n) for n in set(names)}
     speeds = np.full(args.batch, args.speed) if args.speed is not None else draw["speed_mps"]
     lanes = [args.lane] * args.batch if args.lane is not None else [int(x) for x in draw["lane"]]
-    road = sc.road.profile(span_m=bridge.span_m, road_class=args.road_class, phi_n0=args.phi_n0,
-                           bump_height_m=args.bump_height)
+    road = sc.road.profile(
+        span_m=bridge.span_m,
+        road_class=args.road_class,
+        phi_n0=args.phi_n0,
+        bump_height_m=args.bump_height,
+    )
     off = sc.simulation.lateral_offset_m if args.lateral_offset is None else args.lateral_offset
     log.info("simulating %d crossings in chunks of %d", args.batch, args.chunk)
     opts = sc.simulation.solver
@@ -211,8 +257,16 @@ def _simulate_batch(args) -> int:
 
         opts = replace(opts, dt=args.dt)
     df = simulate_summaries(
-        bridge, [models[n] for n in names], road, speeds, lane=lanes, lateral_offset_m=off,
-        rng=rng, options=opts, cycle_options=sc.cycles, chunk_size=args.chunk,
+        bridge,
+        [models[n] for n in names],
+        road,
+        speeds,
+        lane=lanes,
+        lateral_offset_m=off,
+        rng=rng,
+        options=opts,
+        cycle_options=sc.cycles,
+        chunk_size=args.chunk,
         progress=not args.no_progress and sys.stderr.isatty(),
     )
     if args.csv:
@@ -241,6 +295,78 @@ def _plot_batch(df, path: Path) -> None:
     ax[1].set_xlabel("speed, m/s")
     ax[1].set_ylabel("DAF")
     ax[0].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def cmd_deterioration(args) -> int:
+    import numpy as np
+
+    sc = _scenario(args)
+    ab = None
+    if args.random_corrosion:
+        if sc.deterioration.corrosion is None:
+            from physics import InputError
+
+            raise InputError("--random-corrosion needs [deterioration.corrosion] enabled")
+        a, b = sc.deterioration.corrosion.sample_ab(1, np.random.default_rng(args.seed))
+        ab = (float(a[0]), float(b[0]))
+        log.info("corrosion A = %.4g um, B = %.4g", *ab)
+    df = sc.schedule(corrosion_ab=ab)
+    if args.csv:
+        df.to_csv(args.csv, index=False)
+    if args.plot:
+        _plot_schedule(df, args.plot)
+    if args.json:
+        print(df.to_json(orient="records", indent=2))
+    else:
+        cols = [
+            "t_start_years",
+            "penetration_um",
+            "loss_bottom_flange_mm",
+            "loss_web_mm",
+            "sn_category",
+            "sn_a_mpa3",
+            "iri_m_km",
+            "phi_n0",
+            "road_class",
+            "renovated",
+            "trucks",
+        ]
+        print(df[cols].to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    return 0
+
+
+def _plot_schedule(df, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = df.t_start_years
+    fig, ax = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
+    for plate in ("top_flange", "web", "bottom_flange"):
+        ax[0, 0].plot(
+            t,
+            df[f"loss_{plate}_mm"],
+            ls="--" if plate == "web" else "-",
+            label=plate.replace("_", " "),
+        )
+    ax[0, 0].set_ylabel("thickness loss, mm")
+    ax[0, 0].legend()
+    ax[0, 1].step(t, df.sn_a_mpa3, where="post")
+    ax[0, 1].set_yscale("log")
+    ax[0, 1].set_ylabel("S-N constant A, MPa^3")
+    ax[1, 0].step(t, df.iri_m_km, where="post")
+    ren = df[df.renovated]
+    ax[1, 0].plot(ren.t_start_years, ren.iri_m_km, "v", label="renovation")
+    ax[1, 0].set_ylabel("IRI, m/km")
+    ax[1, 0].legend()
+    ax[1, 1].step(t, df.trucks / 1e6, where="post")
+    ax[1, 1].set_ylabel("trucks per block, millions")
+    for a in ax[1]:
+        a.set_xlabel("years")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

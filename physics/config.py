@@ -16,9 +16,13 @@ from typing import Any
 
 from ._validate import positive
 from .bridge import DetailSpec, GirderBridge
+from .corrosion import DEFAULT_FACES, CorrosionModel
 from .cycles import CycleOptions
 from .errors import ConfigError, InputError
+from .fatigue_strength import StrengthReduction
 from .road import Bump, RoadProfile, _norm_class
+from .road_deterioration import RoadDeterioration
+from .schedule import DeteriorationConfig
 from .section import Plate, PlateGirder
 from .solver import SolverOptions
 from .traffic import SpeedDistribution, Traffic
@@ -322,6 +326,101 @@ def _traffic(table: dict) -> Traffic:
     return _wrap("traffic", Traffic, **kw)
 
 
+def _deterioration(table: dict) -> DeteriorationConfig:
+    t = dict(
+        _check(
+            table,
+            "deterioration",
+            {
+                "service_life_years": _NUM,
+                "block_years": _NUM,
+                "min_thickness_m": _NUM,
+                "corrosion": (dict,),
+                "strength": (dict,),
+                "road": (dict,),
+            },
+        )
+    )
+    kw: dict = {
+        k: float(t[k]) for k in ("service_life_years", "block_years", "min_thickness_m") if k in t
+    }
+    if "corrosion" in t:
+        c = dict(
+            _check(
+                t["corrosion"],
+                "deterioration.corrosion",
+                {
+                    "enabled": (bool,),
+                    "steel": (str,),
+                    "environment": (str,),
+                    "coating_life_years": _NUM,
+                    "faces": (dict,),
+                },
+            )
+        )
+        if not c.pop("enabled", True):
+            kw["corrosion"] = None
+        else:
+            if "faces" in c:
+                c["faces"] = {
+                    **DEFAULT_FACES,
+                    **_check(
+                        c["faces"],
+                        "deterioration.corrosion.faces",
+                        {k: (int,) for k in DEFAULT_FACES},
+                    ),
+                }
+            kw["corrosion"] = _wrap("deterioration.corrosion", CorrosionModel, **c)
+    if "strength" in t:
+        st = dict(
+            _check(
+                t["strength"],
+                "deterioration.strength",
+                {
+                    "model": (str,),
+                    "calibration": (str,),
+                    "tau_years": _NUM,
+                    "floor_category": (str,),
+                    "steps": (list,),
+                    "coating_life_years": _NUM,
+                },
+            )
+        )
+        if "steps" in st:
+            steps = []
+            for j, step in enumerate(st["steps"]):
+                step = _check(
+                    step, f"deterioration.strength.steps[{j}]", {"years": _NUM, "drop": (int,)}
+                )
+                if set(step) != {"years", "drop"}:
+                    raise ConfigError(f"[deterioration.strength.steps[{j}]] needs years and drop")
+                steps.append((float(step["years"]), int(step["drop"])))
+            st["steps"] = tuple(steps)
+        kw["strength"] = _wrap("deterioration.strength", StrengthReduction, **st)
+    if "road" in t:
+        r = dict(
+            _check(
+                t["road"],
+                "deterioration.road",
+                {
+                    "initial_iri_m_km": _NUM,
+                    "eta": _NUM,
+                    "structural_number": _NUM,
+                    "esal_per_truck": _NUM,
+                    "renovation_iri_m_km": _NUM,
+                    "renovation": (bool,),
+                    "bump_initial_m": _NUM,
+                    "bump_growth_m_per_year": _NUM,
+                    "bump_max_m": _NUM,
+                },
+            )
+        )
+        if not r.pop("renovation", True):
+            r["renovation_iri_m_km"] = None
+        kw["road"] = _wrap("deterioration.road", RoadDeterioration, **r)
+    return _wrap("deterioration", DeteriorationConfig, **kw)
+
+
 def _cycles(table: dict) -> CycleOptions:
     t = _check(
         table,
@@ -341,10 +440,19 @@ class Scenario:
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     cycles: CycleOptions = field(default_factory=CycleOptions)
     traffic: Traffic = field(default_factory=Traffic)
+    deterioration: DeteriorationConfig = field(default_factory=DeteriorationConfig)
     source: str = "<defaults>"
 
     def build_bridge(self) -> GirderBridge:
         return self.bridge.build()
+
+    def schedule(self, *, corrosion_ab: tuple[float, float] | None = None):
+        """The per-block deterioration schedule (see :func:`physics.schedule.deterioration_schedule`)."""
+        from .schedule import deterioration_schedule
+
+        return deterioration_schedule(
+            self.deterioration, self.traffic, self.build_bridge(), corrosion_ab=corrosion_ab
+        )
 
 
 SECTIONS = {
@@ -354,6 +462,7 @@ SECTIONS = {
     "simulation": SimulationConfig.from_mapping,
     "cycles": _cycles,
     "traffic": _traffic,
+    "deterioration": _deterioration,
 }
 
 

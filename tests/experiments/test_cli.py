@@ -174,3 +174,53 @@ def test_simulate_batch_fixed_vehicle_and_speed(capsys):
 def test_simulate_batch_bad_n(capsys):
     assert main(["simulate", "--config", "experiments/configs/quick.toml", "--batch", "0"]) == 2
     assert "--batch must be >= 1" in capsys.readouterr().err
+
+
+def test_deterioration_command(tmp_path, capsys):
+    csv, png = tmp_path / "s.csv", tmp_path / "s.png"
+    assert (
+        main(
+            [
+                "deterioration",
+                "--config",
+                "experiments/configs/quick.toml",
+                "--json",
+                "--csv",
+                str(csv),
+                "--plot",
+                str(png),
+            ]
+        )
+        == 0
+    )
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["t_start_years"] for r in rows] == [0, 5, 10, 15, 20, 25]
+    assert [r["sn_category"] for r in rows] == ["C", "C", "D", "D", "E", "E"]
+    assert any(r["renovated"] for r in rows)
+    assert png.stat().st_size > 10_000 and csv.read_text().count("\n") == 7
+    # random corrosion constants differ by seed
+    main(
+        [
+            "deterioration",
+            "--config",
+            "experiments/configs/quick.toml",
+            "--json",
+            "--random-corrosion",
+            "--seed",
+            "1",
+        ]
+    )
+    a = json.loads(capsys.readouterr().out)
+    main(
+        [
+            "deterioration",
+            "--config",
+            "experiments/configs/quick.toml",
+            "--json",
+            "--random-corrosion",
+            "--seed",
+            "2",
+        ]
+    )
+    b = json.loads(capsys.readouterr().out)
+    assert a[-1]["penetration_um"] != b[-1]["penetration_um"]
