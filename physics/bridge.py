@@ -20,7 +20,14 @@ import numpy as np
 from ._validate import fraction, non_negative, positive
 from .errors import InputError
 from .fe import GrillageSpec
-from .modal import Detail, ModalModel, build_modal_model, eval_line, line_arrays
+from .modal import (
+    Detail,
+    ModalModel,
+    build_modal_model,
+    eval_line,
+    line_arrays,
+    static_stress_influence,
+)
 from .section import CompositeSection, Plate, PlateGirder, composite_section
 
 __all__ = ["Beam", "GirderBridge", "DetailSpec", "DEFAULT_GAUGE_M"]
@@ -338,14 +345,11 @@ class GirderBridge(_Bridge):
     def most_loaded_girder(self, gauge_m: float = DEFAULT_GAUGE_M) -> int:
         """Girder with the largest static midspan bottom-fibre stress under two
         wheel loads ``gauge_m`` apart centred in lane 0 (a statics-only model)."""
-        probe = [self._detail(DetailSpec(girder=0), g) for g in range(self.n_girders)]
-        probe = [
-            Detail(f"g{d.girder}", d.girder, d.x_m, d.stress_per_curvature_pa_m) for d in probe
-        ]
-        mm = build_modal_model(self.spec, tuple(probe), n_modes=1)
+        probe = tuple(self._detail(DetailSpec(girder=0), g) for g in range(self.n_girders))
+        static = static_stress_influence(self.spec, probe)
         yc = self.lane_centres_m()[0]
         s = np.zeros(self.n_girders)
         for y in (yc - gauge_m / 2, yc + gauge_m / 2):
-            lines = line_arrays(self.spec, mm.stress_static, y)
+            lines = line_arrays(self.spec, static, y)
             s -= eval_line(lines, self.spec, np.array([self.span_m / 2]))[0]
         return int(np.argmax(s))

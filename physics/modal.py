@@ -25,7 +25,14 @@ import scipy.sparse.linalg as spla
 from .errors import InputError
 from .fe import GrillageSpec, assemble, hermite
 
-__all__ = ["Detail", "ModalModel", "build_modal_model", "line_arrays", "eval_line"]
+__all__ = [
+    "Detail",
+    "ModalModel",
+    "build_modal_model",
+    "static_stress_influence",
+    "line_arrays",
+    "eval_line",
+]
 
 log = logging.getLogger(__name__)
 
@@ -145,22 +152,20 @@ def build_modal_model(
     n_modes : if given, keep exactly this many modes (overrides the two above).
     """
     k, m = assemble(spec)
-    fixed = set()
-    for g in range(spec.n_girders):
-        fixed.add(3 * (g * spec.n_nodes) + 0)
-        fixed.add(3 * (g * spec.n_nodes + spec.n_elements) + 0)
-        # fork supports: twist (w_y) restrained at the bearings (end diaphragms)
-        fixed.add(3 * (g * spec.n_nodes) + 2)
-        fixed.add(3 * (g * spec.n_nodes + spec.n_elements) + 2)
-        if spec.n_girders == 1:
-            fixed.update(3 * (g * spec.n_nodes + i) + 2 for i in range(spec.n_nodes))
+    fixed = _fixed_dofs(spec)
     free = np.array(sorted(set(range(spec.n_dof)) - fixed))
     kf = k[free][:, free].tocsc()
     mf = m[free][:, free].tocsc()
     n_free = len(free)
     want = n_modes if n_modes is not None else None
     if n_free <= 3000:
-        lam, vec = sla.eigh(kf.toarray(), mf.toarray())
+        kd, md = kf.toarray(), mf.toarray()
+        if want is not None:
+            lam, vec = sla.eigh(kd, md, subset_by_index=[0, min(want, n_free) - 1])
+        else:  # only the modes below the cut-off (then at least min_modes)
+            lam, vec = sla.eigh(kd, md, subset_by_value=(-np.inf, (2 * np.pi * cutoff_hz) ** 2))
+            if lam.size < min_modes:
+                lam, vec = sla.eigh(kd, md, subset_by_index=[0, min(min_modes, n_free) - 1])
     else:  # shift-invert Lanczos for large models
         n_ask = min(n_free - 2, max(want or 0, 4 * min_modes, 60))
         lam, vec = spla.eigsh(kf, k=n_ask, M=mf, sigma=0.0, which="LM")
@@ -207,6 +212,31 @@ def build_modal_model(
         _free=free,
         _lu=lu,
     )
+
+
+def static_stress_influence(spec: GrillageSpec, details: tuple[Detail, ...]) -> np.ndarray:
+    """``K^-1 s^T`` for each detail, shape (n_girders, n_nodes, 3, n_details); no eigen-solve."""
+    k, _ = assemble(spec)
+    free = np.array(sorted(set(range(spec.n_dof)) - _fixed_dofs(spec)))
+    lu = spla.splu(k[free][:, free].tocsc())
+    rows = np.array(
+        [d.stress_per_curvature_pa_m * _point_row(spec, d.girder, d.x_m, 2) / 1e6 for d in details]
+    )
+    out = np.zeros((spec.n_dof, len(details)))
+    out[free] = lu.solve(rows[:, free].T.copy())
+    return out.reshape(spec.n_girders, spec.n_nodes, 3, len(details))
+
+
+def _fixed_dofs(spec: GrillageSpec) -> set[int]:
+    """Simple supports (w = 0) with fork restraint (w_y = 0) at both ends of every girder."""
+    fixed = set()
+    for g in range(spec.n_girders):
+        for node in (0, spec.n_elements):
+            fixed.add(3 * (g * spec.n_nodes + node) + 0)
+            fixed.add(3 * (g * spec.n_nodes + node) + 2)
+        if spec.n_girders == 1:
+            fixed.update(3 * (g * spec.n_nodes + i) + 2 for i in range(spec.n_nodes))
+    return fixed
 
 
 def line_arrays(spec: GrillageSpec, fields: np.ndarray, y_m: float) -> np.ndarray:

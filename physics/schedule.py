@@ -78,7 +78,16 @@ def corroded_bridge(
     except InputError as e:
         when = f" in year {year:g}" if year is not None else ""
         raise InputError(f"{e}{when}") from None
-    out = replace(bridge, girder_losses_m=tuple(dict(losses_m) for _ in range(bridge.n_girders)))
+    # the detail is a place on the structure: keep the girder the pristine bridge resolved
+    pinned = tuple(
+        replace(ds, girder=d.girder)
+        for ds, d in zip(bridge.details, bridge.modal.details, strict=True)
+    )
+    out = replace(
+        bridge,
+        girder_losses_m=tuple(dict(losses_m) for _ in range(bridge.n_girders)),
+        details=pinned,
+    )
     if len(_bridge_cache) > 256:
         _bridge_cache.clear()
     _bridge_cache[key] = out

@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from experiments.cli import main
@@ -143,7 +144,8 @@ def test_simulate_batch_rows_json_and_csv(tmp_path, capsys):
     import pandas as pd
 
     df = pd.read_csv(csv)
-    assert len(df) == 12 and list(df.s_re_mpa.round(9)) == [round(r["s_re_mpa"], 9) for r in rows]
+    assert len(df) == 12
+    np.testing.assert_allclose(df.s_re_mpa, [r["s_re_mpa"] for r in rows], rtol=1e-9)
 
 
 def test_simulate_batch_fixed_vehicle_and_speed(capsys):
