@@ -164,6 +164,81 @@ def build_parser() -> argparse.ArgumentParser:
         "--plot", type=Path, default=None, metavar="FILE.png", help="save a figure of the schedule"
     )
     det.set_defaults(func=cmd_deterioration)
+
+    doe = sub.add_parser(
+        "doe",
+        help="design of experiments: run physics into a resumable store",
+        description="Run the physics on a space-filling design over speed, ln phi(n0), "
+        "corrosion penetration and vehicle type (with road-phase replicates), in "
+        "parallel, into a SQLite run store that an interrupted run resumes from. "
+        "'doe status' summarises a store, 'doe export' writes it to parquet/CSV.",
+    )
+    doe.add_argument(
+        "action",
+        nargs="?",
+        default="run",
+        choices=["run", "status", "export"],
+        help="run (default), status or export",
+    )
+    _common(doe)
+    doe.set_defaults(seed=None)
+    doe.add_argument(
+        "--n", type=int, default=None, metavar="N", help="design points (default [doe] n_points)"
+    )
+    doe.add_argument(
+        "--replicates",
+        type=int,
+        default=None,
+        metavar="R",
+        help="road-phase replicates per point (default [doe] replicates)",
+    )
+    doe.add_argument(
+        "--method",
+        choices=["sobol", "lhs"],
+        default=None,
+        help="space-filling design (default [doe] method)",
+    )
+    doe.add_argument(
+        "--augment",
+        type=int,
+        default=0,
+        metavar="K",
+        help="also run K D-optimal points (cvxpy) from a Sobol candidate pool, "
+        "given the points already stored",
+    )
+    doe.add_argument(
+        "--store",
+        type=Path,
+        default=Path("runs.sqlite"),
+        metavar="FILE",
+        help="run store (SQLite; default runs.sqlite)",
+    )
+    doe.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDR",
+        help="Dask scheduler address, e.g. tcp://127.0.0.1:8786 (default: local)",
+    )
+    doe.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        metavar="N",
+        help="local worker processes (default 1: this process, all cores)",
+    )
+    doe.add_argument(
+        "--chunk",
+        type=int,
+        default=None,
+        metavar="K",
+        help="runs per batched physics call (default [doe] chunk_size)",
+    )
+    doe.add_argument(
+        "--parquet", type=Path, default=None, metavar="FILE", help="export: parquet file to write"
+    )
+    doe.add_argument("--csv", type=Path, default=None, metavar="FILE", help="export: CSV file")
+    doe.add_argument("--no-progress", action="store_true", help="no progress bar")
+    doe.set_defaults(func=cmd_doe)
     return parser
 
 
@@ -370,6 +445,134 @@ def _plot_schedule(df, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def cmd_doe(args) -> int:
+    from physics import InputError
+    from surrogate.store import RunStore
+
+    if args.action == "status":
+        if not args.store.exists():
+            raise InputError(f"run store {str(args.store)!r} does not exist")
+        with RunStore(args.store, readonly=True) as st:
+            out = {
+                "store": str(args.store),
+                "model_version": st.meta("model_version"),
+                **st.counts(),
+                "size_bytes": args.store.stat().st_size,
+            }
+            if args.config is not None:
+                from surrogate.version import physics_model_version
+
+                out["matches_config"] = out["model_version"] == physics_model_version(
+                    _scenario(args)
+                )
+        _emit(out, args.json)
+        return 0
+    if args.action == "export":
+        if args.parquet is None and args.csv is None:
+            raise InputError("doe export needs --parquet FILE and/or --csv FILE")
+        if not args.store.exists():
+            raise InputError(f"run store {str(args.store)!r} does not exist")
+        with RunStore(args.store, readonly=True) as st:
+            n = 0
+            if args.parquet is not None:
+                n = st.export_parquet(args.parquet)
+            if args.csv is not None:
+                df = st.to_frame()
+                df.to_csv(args.csv, index=False)
+                n = len(df)
+        _emit(
+            {
+                "store": str(args.store),
+                "rows": n,
+                "parquet": str(args.parquet or ""),
+                "csv": str(args.csv or ""),
+            },
+            args.json,
+        )
+        return 0
+    return _doe_run(args)
+
+
+def _doe_run(args) -> int:
+    import pandas as pd
+
+    from surrogate.config import DoeConfig
+    from surrogate.design import DesignSpace
+    from surrogate.runner import run_doe
+    from surrogate.store import RunStore
+    from surrogate.version import physics_model_version
+
+    sc = _scenario(args)
+    doe = DoeConfig.from_scenario(
+        sc,
+        n_points=args.n,
+        replicates=args.replicates,
+        method=args.method,
+        seed=args.seed,
+        chunk_size=args.chunk,
+    )
+    space = DesignSpace.from_scenario(sc, doe)
+    design = space.design(doe.n_points, doe.replicates, method=doe.method, seed=doe.seed)
+    with RunStore(args.store, physics_model_version(sc)) as st:
+        if args.augment:
+            design = pd.concat(
+                [design, _augmented(space, doe, st, design, args.augment)], ignore_index=True
+            )
+        rep = run_doe(
+            sc,
+            design,
+            st,
+            names=space.names,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            chunk_size=doe.chunk_size,
+            lane=doe.lane,
+            progress=not args.no_progress and sys.stderr.isatty(),
+        )
+        counts = st.counts()
+    out = {
+        "store": str(args.store),
+        "design_runs": rep.n_total,
+        "already_stored": rep.n_cached,
+        "run_now": rep.n_run,
+        "failed_now": rep.n_failed,
+        "wall_s": rep.wall_s,
+        "runs_per_s": rep.runs_per_s,
+        "interrupted": rep.interrupted,
+        "store_ok": counts["ok"],
+        "store_failed": counts["failed"],
+    }
+    _emit(out, args.json)
+    return 130 if rep.interrupted else 0
+
+
+def _augmented(space, doe, store, design, k: int):
+    """K D-optimal new points, given the stored and designed points, with replicates."""
+    from physics import InputError
+    from surrogate.augment import augment_design
+
+    if k < 0:
+        raise InputError(f"--augment must be >= 0, got {k}")
+    have = store.to_frame()
+    return augment_design(
+        space,
+        design if have.empty else have,
+        k,
+        replicates=doe.replicates,
+        seed=doe.seed,
+        first_point_id=int(max(design.point_id.max(), -1 if have.empty else have.point_id.max()))
+        + 1,
+    )
+
+
+def _emit(out: dict, as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(out, indent=2))
+    else:
+        for k, v in out.items():
+            print(f"{k:16s} {v:.4g}" if isinstance(v, float) else f"{k:16s} {v}")
 
 
 def _plot_crossing(c, path: Path) -> None:

@@ -39,7 +39,7 @@ def element_blocks(lines: np.ndarray) -> np.ndarray:
     )
 
 
-@njit(cache=True, fastmath=True, inline="always")
+@njit(cache=True, inline="always")
 def _road(rg, drg, gx0, gdx, x):
     g = (x - gx0) / gdx
     n = rg.shape[0]
@@ -67,7 +67,7 @@ def _road(rg, drg, gx0, gdx, x):
     return r, dr
 
 
-@njit(parallel=True, cache=True, fastmath=True)
+@njit(parallel=True, cache=True)
 def integrate(
     dts,
     n_steps,

@@ -441,6 +441,7 @@ class Scenario:
     cycles: CycleOptions = field(default_factory=CycleOptions)
     traffic: Traffic = field(default_factory=Traffic)
     deterioration: DeteriorationConfig = field(default_factory=DeteriorationConfig)
+    extra: dict = field(default_factory=dict)
     source: str = "<defaults>"
 
     def build_bridge(self) -> GirderBridge:
@@ -466,12 +467,17 @@ SECTIONS = {
 }
 
 
+#: Sections of later stages (surrogate, reliability): kept as read, parsed by those packages.
+LATER_SECTIONS = ("doe", "surrogate", "reliability")
+
+
 def scenario_from_mapping(data: dict, source: str = "<mapping>") -> Scenario:
-    unknown = sorted(set(data) - set(SECTIONS) - {"meta"})
+    unknown = sorted(set(data) - set(SECTIONS) - set(LATER_SECTIONS) - {"meta"})
     if unknown:
         raise ConfigError(f"{source}: unknown section(s) {unknown}; allowed: {sorted(SECTIONS)}")
     kw = {name: SECTIONS[name](data[name]) for name in SECTIONS if name in data}
-    sc = Scenario(**kw, source=source)
+    extra = {k: data[k] for k in LATER_SECTIONS if k in data}
+    sc = Scenario(**kw, extra=extra, source=source)
     n_lanes = sc.bridge.build().n_lanes
     if len(sc.traffic.adtt_per_lane) != n_lanes:
         raise ConfigError(

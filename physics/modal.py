@@ -131,7 +131,21 @@ def _point_row(spec: GrillageSpec, girder: int, x_m: float, derivative: int) -> 
     return row
 
 
-def build_modal_model(
+def build_modal_model(spec: GrillageSpec, details: tuple[Detail, ...] = (), **kw) -> ModalModel:
+    """Assemble, constrain (simple supports), solve the eigenproblem and precompute stress shapes.
+
+    The linear algebra runs on one BLAS thread, so that a modal model (and every
+    result built on it) is bitwise the same whatever the thread settings of the
+    process: a DOE run on a Dask worker (one thread) equals the same run here.
+    Keyword arguments are those of :func:`_build_modal_model`.
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _build_modal_model(spec, details, **kw)
+
+
+def _build_modal_model(
     spec: GrillageSpec,
     details: tuple[Detail, ...] = (),
     *,
@@ -140,7 +154,7 @@ def build_modal_model(
     min_modes: int = 10,
     n_modes: int | None = None,
 ) -> ModalModel:
-    """Assemble, constrain (simple supports), solve the eigenproblem and precompute stress shapes.
+    """The work of :func:`build_modal_model`.
 
     Parameters
     ----------
@@ -216,6 +230,13 @@ def build_modal_model(
 
 def static_stress_influence(spec: GrillageSpec, details: tuple[Detail, ...]) -> np.ndarray:
     """``K^-1 s^T`` for each detail, shape (n_girders, n_nodes, 3, n_details); no eigen-solve."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _static_stress_influence(spec, details)
+
+
+def _static_stress_influence(spec: GrillageSpec, details: tuple[Detail, ...]) -> np.ndarray:
     k, _ = assemble(spec)
     free = np.array(sorted(set(range(spec.n_dof)) - _fixed_dofs(spec)))
     lu = spla.splu(k[free][:, free].tocsc())

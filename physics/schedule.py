@@ -51,9 +51,6 @@ class DeteriorationConfig:
         return np.minimum(np.arange(n + 1) * self.block_years, self.service_life_years)
 
 
-_bridge_cache: dict = {}
-
-
 def corroded_bridge(
     bridge: GirderBridge,
     losses_m: dict[str, float],
@@ -63,16 +60,18 @@ def corroded_bridge(
 ) -> GirderBridge:
     """The bridge with every girder's plates thinned by ``losses_m`` (m per plate).
 
-    Modal models are cached per corrosion state (losses rounded to 1 µm).
+    Corroded bridges (and so their modal models) are cached per corrosion state
+    (losses rounded to 1 nm) on the pristine bridge object itself.
 
     Raises
     ------
     InputError
         Naming the plate (and ``year``) if a plate is consumed below ``min_thickness_m``.
     """
-    key = (id(bridge), tuple(sorted((k, round(v, 6)) for k, v in losses_m.items())))
-    if key in _bridge_cache:
-        return _bridge_cache[key]
+    cache = bridge.__dict__.setdefault("_corroded_cache", {})
+    key = tuple(sorted((k, round(v, 9)) for k, v in losses_m.items()))
+    if key in cache:
+        return cache[key]
     try:
         bridge.girder.thinned(losses_m, min_thickness_m=min_thickness_m)
     except InputError as e:
@@ -88,9 +87,9 @@ def corroded_bridge(
         girder_losses_m=tuple(dict(losses_m) for _ in range(bridge.n_girders)),
         details=pinned,
     )
-    if len(_bridge_cache) > 256:
-        _bridge_cache.clear()
-    _bridge_cache[key] = out
+    if len(cache) > 256:
+        cache.clear()
+    cache[key] = out
     return out
 
 

@@ -105,26 +105,27 @@ def _check_dt(dt: float, bridge, vehicles) -> None:
 #: reads the levelled road beyond the grid while another is on the span).
 ROAD_MARGIN_M = 30.0
 
-_static_cache: dict = {}
-
 
 def static_stress_history(
     bridge, vehicle: VehicleModel, lateral_y_m: float, dx_m: float = 0.05
 ) -> tuple[np.ndarray, np.ndarray]:
     """Static (crawl-speed, flat-road) stress at every detail versus front-axle position.
 
-    Returns ``x_front`` (n,) and ``stress`` (n, n_details), MPa.
+    Returns ``x_front`` (n,) and ``stress`` (n, n_details), MPa. Cached on the bridge
+    object; entries hold their vehicle, so a recycled ``id`` can never alias.
     """
-    key = (id(bridge), id(vehicle), round(lateral_y_m, 9), dx_m)
-    if key in _static_cache:
-        return _static_cache[key]
+    cache = bridge.__dict__.setdefault("_static_history_cache", {})
+    key = (id(vehicle), round(lateral_y_m, 9), dx_m)
+    hit = cache.get(key)
+    if hit is not None and hit[0] is vehicle:
+        return hit[1], hit[2]
     xf = np.arange(0.0, bridge.span_m + vehicle.length_m + dx_m, dx_m)
     xw = xf[:, None] - vehicle.wheel_x_m[None, :]
     yw = np.broadcast_to(lateral_y_m + vehicle.wheel_y_m, xw.shape)
     s = bridge.static_stress_mpa(xw, yw, np.broadcast_to(vehicle.static_load, xw.shape))
-    if len(_static_cache) > 64:
-        _static_cache.clear()
-    _static_cache[key] = (xf, s)
+    if len(cache) > 64:
+        cache.clear()
+    cache[key] = (vehicle, xf, s)
     return xf, s
 
 

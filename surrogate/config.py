@@ -1,0 +1,117 @@
+"""The ``[doe]`` section of a scenario: the design of experiments over the physics.
+
+Bounds default to what the scenario implies: speeds from ``[traffic.speed]``,
+vehicle types from ``[traffic.mix]``, the corrosion penetration from zero to
+twice the mean C(t) at the end of the service life, phi(n0) over the good to
+poor classes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from physics.errors import ConfigError, InputError
+
+__all__ = ["DoeConfig"]
+
+_NUM = (int, float)
+
+
+@dataclass(frozen=True)
+class DoeConfig:
+    """Design-of-experiments settings.
+
+    Attributes
+    ----------
+    n_points, replicates : design points and road-phase replicates at each.
+    method : ``"sobol"`` (scrambled, the default) or ``"lhs"``.
+    seed : seed of the design and of the replicate seeds.
+    speed_range_mps, phi_n0_range, penetration_range_um : bounds (None: from the scenario).
+    corrosion_levels : the penetration coordinate snaps to this many equally spaced levels
+        (0: continuous); section loss changes the response little and smoothly, and each
+        level costs one modal model.
+    bump_range_m, lateral_offset_range_m : optional inputs (None: not varied).
+    lane : lane of the DOE crossings (the detail's girder is the most loaded from lane 0).
+    chunk_size : crossings per physics call in a worker.
+    """
+
+    n_points: int = 256
+    replicates: int = 4
+    method: Literal["sobol", "lhs"] = "sobol"
+    seed: int = 2014
+    speed_range_mps: tuple[float, float] | None = None
+    phi_n0_range: tuple[float, float] = (1e-6, 128e-6)
+    penetration_range_um: tuple[float, float] | None = None
+    corrosion_levels: int = 17
+    bump_range_m: tuple[float, float] | None = None
+    lateral_offset_range_m: tuple[float, float] | None = None
+    lane: int = 0
+    chunk_size: int = 64
+
+    def __post_init__(self) -> None:
+        if int(self.n_points) < 1:
+            raise InputError(f"n_points must be >= 1, got {self.n_points}")
+        if int(self.replicates) < 1:
+            raise InputError(f"replicates must be >= 1, got {self.replicates}")
+        if self.method not in ("sobol", "lhs"):
+            raise InputError(f"method must be 'sobol' or 'lhs', got {self.method!r}")
+        if int(self.corrosion_levels) < 0 or self.corrosion_levels == 1:
+            raise InputError(f"corrosion_levels must be 0 or >= 2, got {self.corrosion_levels}")
+        if int(self.chunk_size) < 1:
+            raise InputError(f"chunk_size must be >= 1, got {self.chunk_size}")
+        for name in (
+            "speed_range_mps",
+            "phi_n0_range",
+            "penetration_range_um",
+            "bump_range_m",
+            "lateral_offset_range_m",
+        ):
+            r = getattr(self, name)
+            if r is None:
+                continue
+            if len(r) != 2 or not all(np.isfinite(r)):
+                raise InputError(f"{name} must be [min, max], got {r!r}")
+            if r[0] > r[1]:
+                raise InputError(f"{name}: min > max, got {list(r)}")
+        if self.phi_n0_range[0] <= 0:
+            raise InputError(
+                f"phi_n0_range must be > 0 (it is sampled in log), got {self.phi_n0_range}"
+            )
+        if self.speed_range_mps is not None and self.speed_range_mps[0] <= 0:
+            raise InputError(f"speed_range_mps must be > 0, got {self.speed_range_mps}")
+
+    @classmethod
+    def from_scenario(cls, scenario, **overrides) -> DoeConfig:
+        table = dict(scenario.extra.get("doe", {}))
+        allowed = {
+            "n_points": (int,),
+            "replicates": (int,),
+            "method": (str,),
+            "seed": (int,),
+            "speed_range_mps": (list,),
+            "phi_n0_range": (list,),
+            "penetration_range_um": (list,),
+            "corrosion_levels": (int,),
+            "bump_range_m": (list,),
+            "lateral_offset_range_m": (list,),
+            "lane": (int,),
+            "chunk_size": (int,),
+        }
+        unknown = sorted(set(table) - set(allowed))
+        if unknown:
+            raise ConfigError(f"[doe] unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+        for k, v in table.items():
+            if not isinstance(v, allowed[k]) or isinstance(v, bool):
+                raise ConfigError(f"[doe] {k} must be {allowed[k][0].__name__}, got {v!r}")
+            if isinstance(v, list):
+                if not all(isinstance(x, _NUM) and not isinstance(x, bool) for x in v):
+                    raise ConfigError(f"[doe] {k} must be a list of numbers, got {v!r}")
+                table[k] = tuple(float(x) for x in v)
+        table.update({k: v for k, v in overrides.items() if v is not None})
+        try:
+            return cls(**table)
+        except InputError as e:
+            raise ConfigError(f"[doe] {e}") from None

@@ -1,0 +1,184 @@
+"""Design space of the physics runs and space-filling designs over it.
+
+Inputs the surrogate learns S_re from: vehicle speed, ln phi(n0), the corrosion
+penetration C (µm per corroding face, mapped to every plate by the scenario's
+corroding faces), the vehicle type (categorical) and optionally the joint bump
+height and the lateral offset in the lane. Designs are scrambled Sobol or
+Latin hypercube samples (:mod:`scipy.stats.qmc`) in the unit cube, mapped to
+the bounds; the categorical coordinate picks a level by equal intervals. Each
+point is run ``r`` times with independent road phases whose seeds derive
+deterministically from the point's values and the replicate index.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.stats import qmc
+
+from physics.errors import InputError
+
+__all__ = ["Variable", "DesignSpace", "replicate_seed"]
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One design input: continuous on [low, high], or categorical over ``levels``."""
+
+    name: str
+    low: float = 0.0
+    high: float = 1.0
+    levels: tuple[str, ...] = ()
+    n_steps: int = 0  # > 1: the coordinate snaps to this many equally spaced values
+
+    def __post_init__(self) -> None:
+        if not self.levels:
+            if not (np.isfinite(self.low) and np.isfinite(self.high)):
+                raise InputError(
+                    f"bounds of {self.name} must be finite, got {self.low}, {self.high}"
+                )
+            if self.low > self.high:
+                raise InputError(f"bound of {self.name}: min > max ({self.low} > {self.high})")
+
+    @property
+    def categorical(self) -> bool:
+        return bool(self.levels)
+
+    def from_unit(self, u: np.ndarray) -> np.ndarray:
+        u = np.clip(np.asarray(u, float), 0.0, 1.0)
+        if self.categorical:
+            idx = np.minimum((u * len(self.levels)).astype(int), len(self.levels) - 1)
+            return np.array(self.levels, dtype=object)[idx]
+        if self.n_steps > 1:
+            u = np.round(u * (self.n_steps - 1)) / (self.n_steps - 1)
+        return self.low + u * (self.high - self.low)
+
+    def to_unit(self, x: np.ndarray) -> np.ndarray:
+        if self.categorical:
+            idx = np.array([self.levels.index(v) for v in np.asarray(x, dtype=object)], float)
+            return (idx + 0.5) / len(self.levels)
+        span = self.high - self.low
+        return np.zeros(np.shape(x)) if span == 0 else (np.asarray(x, float) - self.low) / span
+
+
+@dataclass(frozen=True)
+class DesignSpace:
+    """The inputs of a physics DOE, in a fixed order."""
+
+    variables: tuple[Variable, ...]
+
+    def __post_init__(self) -> None:
+        names = [v.name for v in self.variables]
+        if len(set(names)) != len(names):
+            raise InputError(f"duplicate design variables in {names}")
+
+    @property
+    def names(self) -> list[str]:
+        return [v.name for v in self.variables]
+
+    def variable(self, name: str) -> Variable:
+        for v in self.variables:
+            if v.name == name:
+                return v
+        raise InputError(f"unknown design variable {name!r}; expected one of {self.names}")
+
+    @classmethod
+    def from_scenario(cls, scenario, doe) -> DesignSpace:
+        """Bounds from the scenario (see :class:`surrogate.config.DoeConfig`)."""
+        tr = scenario.traffic
+        sp = doe.speed_range_mps or (tr.speed.low, tr.speed.high)
+        phi = doe.phi_n0_range
+        if doe.penetration_range_um is not None:
+            pen = doe.penetration_range_um
+        elif scenario.deterioration.corrosion is not None:
+            c_end = float(
+                scenario.deterioration.corrosion.penetration_um(
+                    scenario.deterioration.service_life_years
+                )
+            )
+            pen = (0.0, 2.0 * c_end)
+        else:
+            pen = (0.0, 0.0)
+        vs = [
+            Variable("speed_mps", *sp),
+            Variable("log_phi_n0", np.log(phi[0]), np.log(phi[1])),
+            Variable("penetration_um", *pen, n_steps=doe.corrosion_levels),
+            Variable("vehicle", levels=tuple(sorted(tr.mix))),
+        ]
+        if doe.bump_range_m is not None:
+            vs.append(Variable("bump_height_m", *doe.bump_range_m))
+        if doe.lateral_offset_range_m is not None:
+            vs.append(Variable("lateral_offset_m", *doe.lateral_offset_range_m))
+        return cls(tuple(vs))
+
+    def unit_sample(self, n: int, *, method: str = "sobol", seed: int = 0) -> np.ndarray:
+        d = len(self.variables)
+        if method == "sobol":
+            eng = qmc.Sobol(d, scramble=True, seed=seed)
+            m = int(np.ceil(np.log2(max(n, 2))))
+            return eng.random_base2(m)[:n]
+        if method == "lhs":
+            return qmc.LatinHypercube(d, seed=seed).random(n)
+        raise InputError(f"method must be 'sobol' or 'lhs', got {method!r}")
+
+    def from_unit(self, u: np.ndarray):
+        """Unit-cube coordinates (n, d) -> DataFrame of physical values."""
+        import pandas as pd
+
+        u = np.atleast_2d(u)
+        if u.shape[1] != len(self.variables):
+            raise InputError(f"expected {len(self.variables)} coordinates, got {u.shape[1]}")
+        return pd.DataFrame({v.name: v.from_unit(u[:, j]) for j, v in enumerate(self.variables)})
+
+    def to_unit(self, df) -> np.ndarray:
+        missing = [n for n in self.names if n not in df]
+        if missing:
+            raise InputError(f"design points lack {missing}")
+        return np.column_stack([v.to_unit(df[v.name].to_numpy()) for v in self.variables])
+
+    def design(self, n: int, replicates: int, *, method: str = "sobol", seed: int = 0):
+        """``n`` points times ``replicates``: DataFrame with ``point_id, replicate, seed``."""
+        import pandas as pd
+
+        pts = self.from_unit(self.unit_sample(n, method=method, seed=seed))
+        pts.insert(0, "point_id", np.arange(n))
+        rows = []
+        for r in range(int(replicates)):
+            rep = pts.copy()
+            rep.insert(1, "replicate", r)
+            rows.append(rep)
+        out = pd.concat(rows, ignore_index=True).sort_values(
+            ["point_id", "replicate"], ignore_index=True
+        )
+        out["seed"] = [
+            replicate_seed(self.point_values(row), int(row.replicate), seed)
+            for row in out.itertuples(index=False)
+        ]
+        return out
+
+    def point_values(self, row) -> dict:
+        """The design variables of a row (a namedtuple or mapping), as plain Python."""
+        get = (lambda k: getattr(row, k)) if hasattr(row, "_fields") else row.__getitem__
+        out = {}
+        for v in self.variables:
+            x = get(v.name)
+            out[v.name] = str(x) if v.categorical else float(x)
+        return out
+
+
+def replicate_seed(point: dict, replicate: int, base_seed: int) -> int:
+    """A 63-bit seed from a point's values, the replicate index and the design seed."""
+    text = json.dumps(
+        {
+            "p": {
+                k: (round(v, 12) if isinstance(v, float) else v) for k, v in sorted(point.items())
+            },
+            "r": int(replicate),
+            "s": int(base_seed),
+        },
+        sort_keys=True,
+    )
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "little") >> 1
