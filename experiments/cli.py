@@ -544,6 +544,8 @@ def _doe_run(args) -> int:
         "store_ok": counts["ok"],
         "store_failed": counts["failed"],
     }
+    if rep.interrupted:
+        print("interrupted: the finished runs are stored; run the same command to resume")
     _emit(out, args.json)
     return 130 if rep.interrupted else 0
 

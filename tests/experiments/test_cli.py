@@ -226,3 +226,61 @@ def test_deterioration_command(tmp_path, capsys):
     )
     b = json.loads(capsys.readouterr().out)
     assert a[-1]["penetration_um"] != b[-1]["penetration_um"]
+
+
+def test_doe_run_status_export(tmp_path, capsys):
+    store, pq = tmp_path / "r.sqlite", tmp_path / "r.parquet"
+    base = ["doe", "--config", "experiments/configs/quick.toml", "--store", str(store)]
+    assert main([*base, "--n", "4", "--replicates", "2", "--json", "--no-progress"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["run_now"] == 8 and out["store_ok"] == 8
+    assert main([*base, "--n", "4", "--replicates", "2", "--json", "--no-progress"]) == 0
+    assert json.loads(capsys.readouterr().out)["already_stored"] == 8
+    assert (
+        main(
+            [
+                "doe",
+                "status",
+                "--store",
+                str(store),
+                "--json",
+                "--config",
+                "experiments/configs/quick.toml",
+            ]
+        )
+        == 0
+    )
+    st = json.loads(capsys.readouterr().out)
+    assert st["ok"] == 8 and st["matches_config"] is True
+    assert main(["doe", "export", "--store", str(store), "--parquet", str(pq)]) == 0
+    import pandas as pd
+
+    assert len(pd.read_parquet(pq)) == 8
+
+
+def test_doe_refuses_other_model_version_and_bad_files(tmp_path, capsys):
+    store = tmp_path / "r.sqlite"
+    base = [
+        "doe",
+        "--config",
+        "experiments/configs/quick.toml",
+        "--store",
+        str(store),
+        "--n",
+        "2",
+        "--replicates",
+        "1",
+        "--no-progress",
+    ]
+    assert main(base) == 0
+    capsys.readouterr()
+    assert main([*base[:2], "experiments/configs/paper.toml", *base[3:]]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "must not mix" in err[0]
+    junk = tmp_path / "junk.sqlite"
+    junk.write_text("not a database at all" * 100)
+    assert main([*base[:4], str(junk), *base[5:]]) == 2
+    assert "not a BridgeLife run store" in capsys.readouterr().err
+    assert junk.read_text() == "not a database at all" * 100
+    assert main(["doe", "export", "--store", str(store)]) == 2
+    assert "needs --parquet" in capsys.readouterr().err

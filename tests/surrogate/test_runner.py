@@ -154,3 +154,43 @@ def test_bad_runner_inputs(quick, quick_space, tmp_path):
     design = quick_space.design(2, 1, seed=1)
     with pytest.raises(physics.InputError, match="workers must be >= 1"):
         _run(quick, quick_space, tmp_path / "x.sqlite", design, workers=0)
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_cleanly_and_keeps_what_finished(tmp_path):
+    store = tmp_path / "c.sqlite"
+    args = [
+        sys.executable,
+        "-m",
+        "experiments.cli",
+        "doe",
+        "--config",
+        str(QUICK),
+        "--n",
+        "32",
+        "--replicates",
+        "2",
+        "--chunk",
+        "2",
+        "--no-progress",
+        "--store",
+        str(store),
+    ]
+    p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and p.poll() is None:
+        try:
+            with RunStore(store, readonly=True) as st:
+                if st.counts()["ok"] >= 4:
+                    break
+        except Exception:
+            pass
+        time.sleep(0.02)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "interrupted" in out and "Traceback" not in err
+    with RunStore(store, readonly=True) as st:
+        kept = st.counts()["ok"]
+        assert 4 <= kept < 64
+        assert st._con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
