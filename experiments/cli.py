@@ -136,6 +136,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="also write the rows (--batch) or the summary to a CSV file",
     )
     sim.add_argument("--no-progress", action="store_true", help="no progress bar (--batch)")
+    sim.add_argument(
+        "--backend",
+        choices=["auto", "numba", "torch"],
+        default=None,
+        help="integrator: compiled CPU kernel (numba), torch (GPU when --device "
+        "cuda), or auto (torch on CUDA when a GPU is present)",
+    )
+    sim.add_argument(
+        "--device",
+        default=None,
+        metavar="DEV",
+        help="torch device for --backend torch, e.g. cuda or cpu",
+    )
     sim.set_defaults(func=cmd_simulate)
 
     det = sub.add_parser(
@@ -274,10 +287,9 @@ def cmd_simulate(args) -> int:
         vehicle,
         road,
         speed,
-        dt=args.dt,
         lane=lane,
         lateral_offset_m=off,
-        options=sc.simulation.solver,
+        options=_solver_options(sc, args),
         cycle_options=sc.cycles,
     )
     out = c.summary() | {"road_class": road.road_class, "seed": args.seed, "config": sc.source}
@@ -299,6 +311,17 @@ def cmd_simulate(args) -> int:
         print(f"  DAF    = {out['daf']:.3f}")
         print(f"  min tyre force = {out['min_tyre_force_kn']:.1f} kN")
     return 0
+
+
+def _solver_options(sc, args):
+    from dataclasses import replace
+
+    over = {
+        k: v
+        for k, v in (("dt", args.dt), ("backend", args.backend), ("device", args.device))
+        if v is not None
+    }
+    return replace(sc.simulation.solver, **over) if over else sc.simulation.solver
 
 
 def _simulate_batch(args) -> int:
@@ -326,11 +349,7 @@ def _simulate_batch(args) -> int:
     )
     off = sc.simulation.lateral_offset_m if args.lateral_offset is None else args.lateral_offset
     log.info("simulating %d crossings in chunks of %d", args.batch, args.chunk)
-    opts = sc.simulation.solver
-    if args.dt is not None:
-        from dataclasses import replace
-
-        opts = replace(opts, dt=args.dt)
+    opts = _solver_options(sc, args)
     df = simulate_summaries(
         bridge,
         [models[n] for n in names],

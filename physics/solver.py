@@ -52,6 +52,10 @@ class SolverOptions:
     tail_s : free vibration followed after the last axle leaves the span.
     road_dx_m : spacing of the road grid.
     record_every : keep every n-th step in the histories.
+    backend : ``"numba"`` (the compiled CPU kernel), ``"torch"`` (the same equations
+        vectorised in torch, on ``device``) or ``"auto"`` (torch on CUDA when a GPU is
+        present, else numba).
+    device : torch device for the torch backend (default: CUDA if available, else CPU).
     """
 
     dt: float | None = None
@@ -60,8 +64,12 @@ class SolverOptions:
     tail_s: float = 0.5
     road_dx_m: float = 0.02
     record_every: int = 1
+    backend: str = "auto"
+    device: str | None = None
 
     def __post_init__(self) -> None:
+        if self.backend not in ("auto", "numba", "torch"):
+            raise InputError(f"backend must be 'auto', 'numba' or 'torch', got {self.backend!r}")
         if self.dt is not None:
             positive("dt", self.dt, "s")
         positive("points_per_period", self.points_per_period)
@@ -369,6 +377,29 @@ def simulate_summaries(
     )
 
 
+def _integrator(opts: SolverOptions):
+    """The integration routine the options ask for (see ``SolverOptions.backend``)."""
+    import os
+
+    backend = opts.backend
+    if backend == "auto":
+        backend = "numba"
+        if os.path.exists("/dev/nvidiactl"):  # only then is importing torch worth it
+            import torch
+
+            if torch.cuda.is_available():
+                backend = "torch"
+    if backend == "numba":
+        from ._kernel import integrate
+
+        return integrate
+    from functools import partial
+
+    from ._torch_kernel import integrate_torch
+
+    return partial(integrate_torch, device=opts.device)
+
+
 def _vehicle_arrays(v: VehicleModel, cache: dict) -> tuple:
     key = id(v)
     if key not in cache:
@@ -397,7 +428,9 @@ def _run_group(
     keep_forces,
     line_cache,
 ) -> _GroupResult:
-    from ._kernel import element_blocks, integrate
+    from ._kernel import element_blocks
+
+    integrate = _integrator(opts)
 
     nb = len(idx)
     v0 = vehs[idx[0]]
