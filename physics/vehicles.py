@@ -149,6 +149,24 @@ class _Builder:
         self.k += k * np.outer(d, d)
         self.c += c * np.outer(d, d)
 
+    def axle(self, d: dict, i: int, x_m: float, z_dof: int, roll_dof: int, body_point) -> None:
+        """Axle ``i`` of parameter table ``d`` at ``x_m``: its mass and roll inertia (two
+        wheel masses at half the gauge), and on each side a suspension to the body point
+        ``body_point(x, y)`` and a tyre."""
+        half = d["gauge"] / 2
+        ma = d["axle_mass"][i]
+        self.body(ma, self.e((z_dof, 1.0)), [(ma * half**2, self.e((roll_dof, 1.0)))])
+        for side in (-1.0, 1.0):
+            y = side * half
+            axle_pt = self.e((z_dof, 1.0), (roll_dof, y))
+            self.spring(
+                axle_pt,
+                body_point(x_m, y),
+                d["suspension_stiffness"][i],
+                d["suspension_damping"][i],
+            )
+            self.tyre(axle_pt, d["tyre_stiffness"][i], d["tyre_damping"][i], x_m, y)
+
     def tyre(self, row: np.ndarray, k: float, c: float, x_m: float, y_m: float) -> None:
         self.tyres.append((row, k, c, x_m, y_m, 0 if y_m < 0 else 1))
 
@@ -227,7 +245,6 @@ def HS20Truck(**overrides) -> VehicleModel:
             raise InputError(f"unknown HS20 parameter {k!r}; expected one of {sorted(d)}")
         d[k] = v
     geo = hs20_geometry(d)
-    half = d["gauge"] / 2
     b = _Builder(11)
     zt, tht, pht, thr, phr = 0, 1, 2, 3, 4
     axz, axr = [5, 7, 9], [6, 8, 10]
@@ -258,14 +275,7 @@ def HS20Truck(**overrides) -> VehicleModel:
     )
     xs = [geo["x_axle1"], geo["x_axle2"], geo["x_axle3"]]
     for i in range(3):
-        ma = d["axle_mass"][i]
-        b.body(ma, b.e((axz[i], 1.0)), [(ma * half**2, b.e((axr[i], 1.0)))])
-        for side in (-1.0, 1.0):
-            y = side * half
-            axle_pt = b.e((axz[i], 1.0), (axr[i], y))
-            body_pt = tractor_point(xs[i], y) if i < 2 else trailer_point(xs[i], y)
-            b.spring(axle_pt, body_pt, d["suspension_stiffness"][i], d["suspension_damping"][i])
-            b.tyre(axle_pt, d["tyre_stiffness"][i], d["tyre_damping"][i], xs[i], y)
+        b.axle(d, i, xs[i], axz[i], axr[i], tractor_point if i < 2 else trailer_point)
     names = (
         "tractor_bounce",
         "tractor_pitch",
@@ -297,7 +307,6 @@ def TwoAxleTruck(**overrides) -> VehicleModel:
     body_load = np.array(d["axle_load"]) - g * np.array(d["axle_mass"])
     m_body = float(np.sum(body_load) / g)
     x_cg = body_load[1] * d["wheelbase"] / np.sum(body_load)
-    half = d["gauge"] / 2
     b = _Builder(7)
     xs = [0.0, d["wheelbase"]]
 
@@ -313,19 +322,7 @@ def TwoAxleTruck(**overrides) -> VehicleModel:
         ],
     )
     for i in range(2):
-        ma = d["axle_mass"][i]
-        zi, ri = 3 + 2 * i, 4 + 2 * i
-        b.body(ma, b.e((zi, 1.0)), [(ma * half**2, b.e((ri, 1.0)))])
-        for side in (-1.0, 1.0):
-            y = side * half
-            axle_pt = b.e((zi, 1.0), (ri, y))
-            b.spring(
-                axle_pt,
-                body_point(xs[i], y),
-                d["suspension_stiffness"][i],
-                d["suspension_damping"][i],
-            )
-            b.tyre(axle_pt, d["tyre_stiffness"][i], d["tyre_damping"][i], xs[i], y)
+        b.axle(d, i, xs[i], 3 + 2 * i, 4 + 2 * i, body_point)
     names = (
         "body_bounce",
         "body_pitch",
