@@ -29,7 +29,10 @@ lint: $(STAMP)
 	$(BIN)/ruff check physics surrogate reliability experiments tests benchmarks
 
 bench: $(STAMP)
+	$(BIN)/python -m pip install -q -e '.[bench]'
 	$(BIN)/python benchmarks/bench_crossing.py
+	$(BIN)/python benchmarks/bench_opensees.py
+	$(BIN)/python benchmarks/bench_doe.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache
