@@ -74,7 +74,7 @@ def test_resume_after_sigkill_gives_the_uninterrupted_table(quick, quick_space, 
         "--config",
         str(QUICK),
         "--n",
-        "24",
+        "64",
         "--replicates",
         "2",
         "--chunk",
@@ -111,10 +111,10 @@ def test_resume_after_sigkill_gives_the_uninterrupted_table(quick, quick_space, 
     p.wait()
     with RunStore(killed, readonly=True) as st:
         partial = st.counts()["ok"]
-    assert 6 <= partial < 48
+    assert 6 <= partial < 128
     subprocess.run([*exe, *args, "--store", str(killed)], check=True, env=env, capture_output=True)
     a, b = _table(full), _table(killed)
-    assert len(a) == len(b) == 48 and a.key.is_unique and b.key.is_unique
+    assert len(a) == len(b) == 128 and a.key.is_unique and b.key.is_unique
     assert list(a.key) == list(b.key)
     pd.testing.assert_frame_equal(a[["key", "seed", *OUT]], b[["key", "seed", *OUT]])
 
@@ -167,7 +167,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(tmp_path):
         "--config",
         str(QUICK),
         "--n",
-        "32",
+        "64",
         "--replicates",
         "2",
         "--chunk",
@@ -192,5 +192,5 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(tmp_path):
     assert "interrupted" in out and "Traceback" not in err
     with RunStore(store, readonly=True) as st:
         kept = st.counts()["ok"]
-        assert 4 <= kept < 64
+        assert 4 <= kept < 128
         assert st._con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
