@@ -131,6 +131,14 @@ def integrate(
         dt = dts[b]
         v = speed[b]
         pmin = np.inf
+        om2 = omega * omega
+        c2 = 2.0 * zeta * omega
+        inv_le = 1.0 / le
+        mkt = np.ascontiguousarray(minv_k[b].T)
+        mct = np.ascontiguousarray(minv_c[b].T)
+        mttt = np.ascontiguousarray(minv_tt[b].T)
+        acc = np.empty(nv)
+        dpsi = np.empty(nm)
         for n in range(ns + 1):
             t = n * dt
             for st in range(4):
@@ -151,7 +159,7 @@ def integrate(
                 # bridge: modal damping and stiffness
                 for k in range(nm):
                     dy[k] = yt[nm + k]
-                    dy[nm + k] = -2.0 * zeta[k] * omega[k] * yt[nm + k] - omega[k] ** 2 * yt[k]
+                    dy[nm + k] = -c2[k] * yt[nm + k] - om2[k] * yt[k]
                 if rec:
                     for d in range(nd):
                         s = 0.0
@@ -182,8 +190,9 @@ def integrate(
                         g2 = (6 * xi - 6 * x2) / le
                         g3 = -2 * xi + 3 * x2
                         blk = blocks[b, line_of[b, i], e]
+                        # shape values per mode (independent: vectorisable), then reductions
                         for k in range(nm):
-                            p = (
+                            psi[i, k] = (
                                 h0 * blk[0, k]
                                 + h1 * blk[1, k]
                                 + h2 * blk[2, k]
@@ -191,16 +200,16 @@ def integrate(
                                 + l0 * blk[4, k]
                                 + xi * blk[5, k]
                             )
-                            dp = (
+                            dpsi[k] = (
                                 g0 * blk[0, k]
                                 + g1 * blk[1, k]
                                 + g2 * blk[2, k]
                                 + g3 * blk[3, k]
-                                + (blk[5, k] - blk[4, k]) / le
+                                + (blk[5, k] - blk[4, k]) * inv_le
                             )
-                            psi[i, k] = p
-                            wb += p * yt[k]
-                            wbd += p * yt[nm + k] + v * dp * yt[k]
+                        for k in range(nm):
+                            wb += psi[i, k] * yt[k]
+                            wbd += psi[i, k] * yt[nm + k] + v * dpsi[k] * yt[k]
                     u = 0.0
                     ud = 0.0
                     for j in range(nv):
@@ -224,17 +233,21 @@ def integrate(
                                     + l0 * blk[4, kd]
                                     + xi * blk[5, kd]
                                 )
-                # vehicle: M^-1 (-K x - C x' + T^T (P - P_s))
+                # vehicle: M^-1 (-K x - C x' + T^T (P - P_s)), as column sweeps (vectorisable)
                 for j in range(nv):
-                    acc = 0.0
-                    for m in range(nv):
-                        acc -= (
-                            minv_k[b, j, m] * yt[2 * nm + m] + minv_c[b, j, m] * yt[2 * nm + nv + m]
-                        )
-                    for i in range(nw):
-                        acc += minv_tt[b, j, i] * (pw[i] - ps[b, i])
                     dy[2 * nm + j] = yt[2 * nm + nv + j]
-                    dy[2 * nm + nv + j] = acc
+                    acc[j] = 0.0
+                for m in range(nv):
+                    xm = yt[2 * nm + m]
+                    xdm = yt[2 * nm + nv + m]
+                    for j in range(nv):
+                        acc[j] -= mkt[m, j] * xm + mct[m, j] * xdm
+                for i in range(nw):
+                    f = pw[i] - ps[b, i]
+                    for j in range(nv):
+                        acc[j] += mttt[i, j] * f
+                for j in range(nv):
+                    dy[2 * nm + nv + j] = acc[j]
                 if st == 0:
                     for i in range(nw):
                         if pw[i] < pmin:
