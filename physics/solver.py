@@ -311,7 +311,7 @@ def simulate_summaries(
     -------
     pandas.DataFrame, one row per crossing in input order: ``vehicle, speed_mps,
     phi_n0, lane, lateral_y_m, s_re_mpa, n_cycles, peak_stress_mpa,
-    static_peak_stress_mpa, daf, min_tyre_force_kn`` (for the first detail; with
+    static_peak_stress_mpa, daf, max_range_mpa, min_tyre_force_kn`` (for the first detail; with
     several details, columns for the others are suffixed ``:<detail name>``).
     """
     import pandas as pd
@@ -328,7 +328,14 @@ def simulate_summaries(
     mm = bridge.modal
     names = [d.name for d in mm.details]
     cols: dict[str, np.ndarray] = {}
-    per_detail = ("s_re_mpa", "n_cycles", "peak_stress_mpa", "static_peak_stress_mpa", "daf")
+    per_detail = (
+        "s_re_mpa",
+        "n_cycles",
+        "peak_stress_mpa",
+        "static_peak_stress_mpa",
+        "daf",
+        "max_range_mpa",
+    )
     for d, name in enumerate(names):
         for c in per_detail:
             cols[c if d == 0 else f"{c}:{name}"] = np.zeros(prep.n)
@@ -362,6 +369,10 @@ def simulate_summaries(
             cols["peak_stress_mpa" + sfx][idx] = peak
             cols["static_peak_stress_mpa" + sfx][idx] = g.static_peak[:, d]
             cols["daf" + sfx][idx] = peak / g.static_peak[:, d]
+            # the largest rainflow range is the history's max - min
+            cols["max_range_mpa" + sfx][idx] = peak - np.array(
+                [hist[k, : lengths[k]].min() for k in range(len(idx))]
+            )
         min_force[idx] = g.min_force
         lat_all[idx] = g.lateral_y
     return pd.DataFrame(

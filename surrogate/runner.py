@@ -145,6 +145,7 @@ def evaluate_runs(scenario, runs: list[dict], lane: int = 0) -> list[dict]:
                 "peak_stress_mpa",
                 "static_peak_stress_mpa",
                 "daf",
+                "max_range_mpa",
                 "min_tyre_force_kn",
             ]
             for k, j in enumerate(idx):

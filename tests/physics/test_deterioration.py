@@ -44,17 +44,21 @@ def test_c50_carbon_rural_by_hand():
 def test_random_ab_moments_and_correlation(env):
     m = CorrosionModel("carbon", env)
     p = m.params
-    n = 200_000
-    a, b = m.sample_ab(n, np.random.default_rng(11))
-    for x, mean, cov in ((a, p["a"], p["cov_a"]), (b, p["b"], p["cov_b"])):
-        se_mean = mean * cov / np.sqrt(n)
-        assert abs(x.mean() - mean) < 3 * se_mean
-        # SE of a sample COV of a lognormal ~ cov * sqrt((1 + 2 cov^2) / (2 n)) (delta method)
-        se_cov = cov * np.sqrt((1 + 2 * cov**2 + cov**4 * 3) / (2 * n)) * 3
-        assert abs(x.std() / x.mean() - cov) < 3 * se_cov
-    rho = np.corrcoef(a, b)[0, 1]
-    # Pearson correlation SE ~ (1 - rho^2) / sqrt(n), inflated 3x for the heavy lognormal tails
-    assert abs(rho - p["rho_ab"]) < 3 * 3 * (1 - p["rho_ab"] ** 2) / np.sqrt(n)
+    n_batches, size = 100, 4000
+    a, b = m.sample_ab(n_batches * size, np.random.default_rng(11))
+    a, b = a.reshape(n_batches, size), b.reshape(n_batches, size)
+
+    def check(stat, truth):
+        # standard error from the spread of 100 independent batch estimates (batch means):
+        # no distributional formula needed for the heavy-tailed lognormal statistics
+        per = np.array([stat(a[k], b[k]) for k in range(n_batches)])
+        assert abs(per.mean() - truth) < 3 * per.std(ddof=1) / np.sqrt(n_batches)
+
+    check(lambda x, y: x.mean(), p["a"])
+    check(lambda x, y: y.mean(), p["b"])
+    check(lambda x, y: x.std() / x.mean(), p["cov_a"])
+    check(lambda x, y: y.std() / y.mean(), p["cov_b"])
+    check(lambda x, y: np.corrcoef(x, y)[0, 1], p["rho_ab"])
 
 
 def test_corroded_section_and_its_effects():

@@ -207,3 +207,11 @@ def test_compiled_rainflow_equals_library_on_random_histories():
             s_ref, n_ref = equivalent_stress_range(r, c, m=3.0, cutoff_mpa=1.0)
             assert_allclose(s[b], s_ref, rtol=1e-12)
             assert n[b] == n_ref
+
+
+def test_summary_max_range_is_the_largest_rainflow_range(paper_bridge, hs20):
+    road = physics.RoadProfile.from_class("average", seed=4)
+    df = physics.simulate_summaries(paper_bridge, hs20, road, [18.0])
+    c = physics.simulate(paper_bridge, hs20, road, 18.0)
+    r, _ = c.cycles()
+    assert_allclose(df.max_range_mpa[0], r.max(), rtol=1e-12)
