@@ -28,9 +28,11 @@ def test_coarse_dt_warns_and_unstable_dt_refuses(paper_bridge, hs20):
 
 
 def test_default_dt_does_not_warn(paper_bridge, hs20):
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        physics.simulate(paper_bridge, hs20, physics.RoadProfile.flat(), 20.0)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        c = physics.simulate(paper_bridge, hs20, physics.RoadProfile.flat(), 20.0)
+    assert not [w for w in caught if issubclass(w.category, physics.TimeStepWarning)]
+    assert c.time[1] < 0.1 / paper_bridge.modal.frequencies_hz.max()
 
 
 def test_bad_lane_and_vehicle(paper_bridge, hs20):

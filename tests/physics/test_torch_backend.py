@@ -27,7 +27,7 @@ def quick_scenario():
     )
 
 
-def _compare(quick_scenario, device):
+def check_backend_matches_numba(quick_scenario, device):
     b, vehs, roads, speeds = _case(quick_scenario)
     opts = quick_scenario.simulation.solver
     ref = physics.simulate_batch(b, vehs, roads, speeds, options=opts, backend="numba")
@@ -44,14 +44,14 @@ def _compare(quick_scenario, device):
 
 
 def test_torch_cpu_equals_numba(quick_scenario):
-    _compare(quick_scenario, "cpu")
+    check_backend_matches_numba(quick_scenario, "cpu")
 
 
 def test_torch_cuda_equals_numba(quick_scenario):
     torch = pytest.importorskip("torch")
     if not torch.cuda.is_available():
         pytest.skip("no CUDA device")
-    _compare(quick_scenario, "cuda")
+    check_backend_matches_numba(quick_scenario, "cuda")
 
 
 def test_bad_backend():
