@@ -91,7 +91,7 @@ def main() -> None:
     batch_t = _median_time(run_batch, 3)
 
     def run_summaries():
-        return solver.simulate_summaries(bridge, truck, roads, speeds, chunk_size=args.batch)
+        return physics.simulate_summaries(bridge, truck, roads, speeds, chunk_size=args.batch)
 
     summ_t = _median_time(run_summaries, 3)
     import tracemalloc

@@ -19,7 +19,8 @@ from .errors import (
 )
 from .road import ROAD_CLASSES, Bump, RoadProfile, phi_n0_of_class, road_class_of
 from .section import CompositeSection, Plate, PlateGirder, composite_section
-from .solver import SolverOptions, default_dt, simulate, simulate_batch, simulate_summaries
+from .solver import SolverOptions, default_dt, simulate, simulate_batch
+from .summaries import simulate_summaries
 from .vehicles import HS20Truck, MovingForce, SprungMass, TwoAxleTruck, VehicleModel
 
 __all__ = [

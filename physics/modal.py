@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as sla
-import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .errors import InputError
@@ -77,7 +76,6 @@ class ModalModel:
     stress_modal_mpa: np.ndarray
     stress_static: np.ndarray
     stress_residual: np.ndarray
-    _k_free: sp.csc_matrix = field(repr=False, default=None)
     _free: np.ndarray = field(repr=False, default=None)
     _lu: object = field(repr=False, default=None)
 
@@ -222,7 +220,6 @@ def _build_modal_model(
         stress_modal_mpa=stress_modal,
         stress_static=static.reshape(shape),
         stress_residual=resid.reshape(shape),
-        _k_free=kf,
         _free=free,
         _lu=lu,
     )
