@@ -1,1 +1,28 @@
-"""Surrogate models of the physics (design of experiments, run store, torch model). Not yet built."""
+"""From physics runs to a cheap model: design of experiments, run store, runner.
+
+The torch surrogate of S_re itself is the next stage (not built yet).
+"""
+
+from .augment import augment_design, design_criterion, optimal_allocation, points_near
+from .config import DoeConfig
+from .design import DesignSpace, Variable, replicate_seed
+from .runner import DoeReport, evaluate_runs, run_doe
+from .store import RunStore, run_key
+from .version import physics_model_version
+
+__all__ = [
+    "DoeConfig",
+    "DesignSpace",
+    "Variable",
+    "replicate_seed",
+    "optimal_allocation",
+    "augment_design",
+    "design_criterion",
+    "points_near",
+    "RunStore",
+    "run_key",
+    "run_doe",
+    "evaluate_runs",
+    "DoeReport",
+    "physics_model_version",
+]
