@@ -18,7 +18,7 @@ never below the floor.
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cache, cached_property
 from importlib import resources
 from typing import Literal
@@ -87,7 +87,6 @@ class StrengthReduction:
     floor_category: str = "E"
     steps: tuple = ((5.1667, 1),)
     coating_life_years: float = 0.0
-    _cal: dict = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.model not in ("none", "continuous", "stepwise"):

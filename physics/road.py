@@ -148,6 +148,19 @@ class RoadProfile:
             raise InputError(f"sample must be 'centre' or 'uniform-log', got {sample!r}")
         return cls(phi_n0=phi, **kw)
 
+    def _tracks(self, x: np.ndarray, own: np.ndarray, d_own: np.ndarray):
+        """Both wheel tracks from the independent draws ``own`` (1 or 2 rows) and their
+        slopes: left = draw 0, right = c draw 0 + sqrt(1 - c^2) draw 1; then the bumps."""
+        c = self.coherence
+        s2 = np.sqrt(max(0.0, 1.0 - c * c))
+        r = np.stack([own[0], c * own[0] + s2 * own[-1]])
+        dr = np.stack([d_own[0], c * d_own[0] + s2 * d_own[-1]])
+        for b in self.bumps:
+            rb, db = b.elevation(x)
+            r += rb
+            dr += db
+        return r, dr
+
     @property
     def road_class(self) -> str:
         return road_class_of(self.phi_n0)
@@ -193,29 +206,19 @@ class RoadProfile:
         n = k * dn
         amp = np.sqrt(2.0 * self.psd(n) * dn) if self.phi_n0 > 0 else np.zeros(n.size)
         theta = rng.uniform(0.0, 2.0 * np.pi, (2, n.size))
-        c = self.coherence
         x = x_start_m + dx_m * np.arange(n_pts)
-        r = np.zeros((2, n_pts))
-        dr = np.zeros((2, n_pts))
+        own = np.zeros((1, n_pts))
+        d_own = np.zeros((1, n_pts))
         if self.phi_n0 > 0 and n.size:
             # x_j = sum_k a_k cos(2 pi k j / N + phase_k) is irfft of X_k = (N / 2) a_k e^(i phase_k)
-            tracks = 1 if c == 1.0 else 2
+            tracks = 1 if self.coherence == 1.0 else 2  # a second draw only when it is mixed in
             spec = np.zeros((2 * tracks, n_fft // 2 + 1), complex)
             ph = amp * np.exp(1j * (theta[:tracks] + 2 * np.pi * n * x_start_m)) * (n_fft / 2)
             spec[:tracks, k] = ph
             spec[tracks:, k] = ph * (2j * np.pi * n)
             z = sp_fft.irfft(spec, n=n_fft, axis=-1, workers=-1)[:, :n_pts]
-            s2 = np.sqrt(max(0.0, 1.0 - c * c))
-            r[0], dr[0] = z[0], z[tracks]
-            if tracks == 1:
-                r[1], dr[1] = z[0], z[1]
-            else:
-                r[1] = c * z[0] + s2 * z[1]
-                dr[1] = c * z[2] + s2 * z[3]
-        for b in self.bumps:
-            rb, db = b.elevation(x)
-            r += rb
-            dr += db
+            own, d_own = z[:tracks], z[tracks:]
+        r, dr = self._tracks(x, own, d_own)
         return RoadRealisation(self, x, r, dr, n, amp, theta)
 
 
@@ -242,18 +245,10 @@ class RoadRealisation:
     def elevation(self, x_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Elevation and slope of both tracks at ``x_m`` (direct sum), arrays (2, n)."""
         x = np.atleast_1d(np.asarray(x_m, float))
-        c = self.profile.coherence
-        s2 = np.sqrt(max(0.0, 1.0 - c * c))
         n, a = self.wave_numbers, self.amplitudes
-        out_r, out_d = [], []
-        for j in range(2):
-            arg = 2 * np.pi * np.outer(x, n) + self.phases[j]
-            out_r.append(np.cos(arg) @ a)
-            out_d.append(-np.sin(arg) @ (2 * np.pi * n * a))
-        r = np.stack([out_r[0], c * out_r[0] + s2 * out_r[1]])
-        d = np.stack([out_d[0], c * out_d[0] + s2 * out_d[1]])
-        for b in self.profile.bumps:
-            rb, db = b.elevation(x)
-            r += rb
-            d += db
-        return r, d
+        args = [2 * np.pi * np.outer(x, n) + ph for ph in self.phases]  # one track at a time
+        return self.profile._tracks(
+            x,
+            np.array([np.cos(g) @ a for g in args]),
+            np.array([-np.sin(g) @ (2 * np.pi * n * a) for g in args]),
+        )

@@ -18,7 +18,19 @@ from .road import RoadProfile
 from .solver import SolverOptions, _prepare, _run_group
 from .vehicles import VehicleModel
 
-__all__ = ["simulate_summaries"]
+__all__ = ["simulate_summaries", "DETAIL_COLUMNS", "SUMMARY_COLUMNS"]
+
+#: Columns given for every fatigue detail (the first detail's carry no suffix).
+DETAIL_COLUMNS = (
+    "s_re_mpa",
+    "n_cycles",
+    "peak_stress_mpa",
+    "static_peak_stress_mpa",
+    "daf",
+    "max_range_mpa",
+)
+#: The result columns of a crossing (first detail), as stored for every DOE run.
+SUMMARY_COLUMNS = (*DETAIL_COLUMNS, "min_tyre_force_kn")
 
 
 def simulate_summaries(
@@ -63,14 +75,7 @@ def simulate_summaries(
     mm = bridge.modal
     names = [d.name for d in mm.details]
     cols: dict[str, np.ndarray] = {}
-    per_detail = (
-        "s_re_mpa",
-        "n_cycles",
-        "peak_stress_mpa",
-        "static_peak_stress_mpa",
-        "daf",
-        "max_range_mpa",
-    )
+    per_detail = DETAIL_COLUMNS
     for d, name in enumerate(names):
         for c in per_detail:
             cols[c if d == 0 else f"{c}:{name}"] = np.zeros(prep.n)

@@ -87,6 +87,7 @@ def evaluate_runs(scenario, runs: list[dict], lane: int = 0) -> list[dict]:
     """
     from physics import Bump, RoadProfile, simulate_summaries
     from physics.schedule import corroded_bridge
+    from physics.summaries import SUMMARY_COLUMNS
 
     base = _base_bridge(scenario)
     faces = (
@@ -139,21 +140,12 @@ def evaluate_runs(scenario, runs: list[dict], lane: int = 0) -> list[dict]:
                 chunk_size=len(idx),
             )
             wall = (time.perf_counter() - t0) / len(idx)
-            cols = [
-                "s_re_mpa",
-                "n_cycles",
-                "peak_stress_mpa",
-                "static_peak_stress_mpa",
-                "daf",
-                "max_range_mpa",
-                "min_tyre_force_kn",
-            ]
             for k, j in enumerate(idx):
                 results[j] = {
                     "status": "ok",
                     "error": None,
                     "wall_time_s": wall,
-                    "outputs": {c: float(df[c].iloc[k]) for c in cols},
+                    "outputs": {c: float(df[c].iloc[k]) for c in SUMMARY_COLUMNS},
                 }
         except InputError as e:
             for j in idx:
