@@ -1,5 +1,6 @@
-# BridgeLife — `make demo` runs the main job, `make test` the test suite.
-# Both create the virtual environment when it is missing.
+# BridgeLife — `make report` writes the life-prediction report of the default scenario
+# into results/paper, `make test` runs the test suite, `make demo` one crossing.
+# Each creates the virtual environment when it is missing.
 PY      ?= python3
 VENV    := .venv
 BIN     := $(VENV)/bin
@@ -12,7 +13,7 @@ STAMP   := $(VENV)/.installed
 TORCH   := torch==2.13.0
 TORCH_INDEX ?=
 
-.PHONY: venv demo test lint bench mutants clean
+.PHONY: venv demo report report-quick test lint bench mutants clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -25,6 +26,12 @@ venv: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/bridgelife simulate --vehicle hs20 --speed 20 --road-class good --seed 1
+
+report: $(STAMP)
+	$(BIN)/bridgelife report --config experiments/configs/paper.toml --out results/paper
+
+report-quick: $(STAMP)
+	$(BIN)/bridgelife report --config experiments/configs/quick.toml --out results/quick
 
 test: $(STAMP)
 	$(BIN)/ruff check physics surrogate reliability experiments tests benchmarks

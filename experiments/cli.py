@@ -16,14 +16,22 @@ import logging
 import sys
 import warnings
 
-from . import cmd_deterioration, cmd_doe, cmd_life, cmd_predict, cmd_simulate, cmd_train
+from . import (
+    cmd_deterioration,
+    cmd_doe,
+    cmd_life,
+    cmd_predict,
+    cmd_report,
+    cmd_simulate,
+    cmd_train,
+)
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
 log = logging.getLogger("bridgelife")
 
 #: Modules with an ``add_parser(subparsers)``; a new command is one more entry.
-COMMANDS = (cmd_simulate, cmd_deterioration, cmd_doe, cmd_train, cmd_predict, cmd_life)
+COMMANDS = (cmd_simulate, cmd_deterioration, cmd_doe, cmd_train, cmd_predict, cmd_life, cmd_report)
 
 
 class _Parser(argparse.ArgumentParser):

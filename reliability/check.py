@@ -48,7 +48,9 @@ class CheckResult:
     Attributes
     ----------
     table : DataFrame, one row per checked year and round: ``round, year, beta_surrogate``
-        (before any retraining), ``beta_checked`` (after the last round), ``penetration_um``,
+        (before any retraining), ``beta_checked`` (after the last round), ``penetration_um``
+        (of the design point), ``penetration_checked_um`` (where the physics ran: clipped
+        to the design box),
         ``ed_physics``, ``ed_physics_se``, ``ed_surrogate`` (per-truck E[D_p], MPa^m),
         ``flagged``, ``runs_added``.
     curve : the final beta(t) (DataFrame of :func:`reliability.life.life_curve`).
@@ -260,6 +262,16 @@ def physics_check(
                 a = row.get("x_corrosion_a", ls.loads.corrosion.mean_ab[0])
                 b = row.get("x_corrosion_b", ls.loads.corrosion.mean_ab[1])
                 pen = float(a * te**b) if te > 0 else 0.0
+            # a design point beyond the design box (a plate consumed past its minimum
+            # thickness: the physics cannot run there) is checked at the box's edge
+            lo, hi = space.variable("penetration_um").low, space.variable("penetration_um").high
+            pen_run = float(np.clip(pen, lo, hi))
+            if pen_run != pen:
+                log.warning(
+                    "check year %g: design-point penetration %.4g um is outside the design "
+                    "box [%.4g, %.4g] um; checked at %.4g um",
+                    y, pen, lo, hi, pen_run,
+                )  # fmt: skip
             lanes = sched.loc[k, lane_cols].to_numpy(float)
             log_phi = float(np.log(sched.loc[k, "phi_n0"]))
             ed_p, se, ed_s, n_new = check_point(
@@ -267,7 +279,7 @@ def physics_check(
                 model,
                 store,
                 year=y,
-                penetration_um=pen,
+                penetration_um=pen_run,
                 log_phi_n0=log_phi,
                 lanes_frac=lanes / lanes.sum(),
                 cfg=cfg,
@@ -276,11 +288,10 @@ def physics_check(
             flag = abs(ed_s - ed_p) > cfg.check.rel_tol * ed_p + cfg.check.z * se
             n_near = 0
             if flag and cfg.check.runs_near:
-                lo, hi = space.variable("penetration_um").low, space.variable("penetration_um").high
                 center = {
                     "speed_mps": float(scenario.traffic.speed.frozen().mean()),
                     "log_phi_n0": log_phi,
-                    "penetration_um": float(np.clip(pen, lo, hi)),
+                    "penetration_um": pen_run,
                 }
                 n_near, n_pts = _near_runs(
                     scenario, store, space, center, cfg, rng, next_id, workers
@@ -295,6 +306,7 @@ def physics_check(
                     "beta_surrogate": float(curve0.loc[curve0["year"] == y, "beta"].iloc[0]),
                     "beta_round": float(row["beta"]),
                     "penetration_um": pen,
+                    "penetration_checked_um": pen_run,
                     "ed_physics": ed_p,
                     "ed_physics_se": se,
                     "ed_surrogate": ed_s,

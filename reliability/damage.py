@@ -53,6 +53,9 @@ __all__ = [
 ]
 
 
+_LN_INDEX_MAX = 700.0
+
+
 def _xp(x):
     try:
         import torch
@@ -167,7 +170,7 @@ def chaboche_blocks(n, n_f, alpha, *, ln_y0=None):
     -------
     (ln_y, index) : arrays (..., n_blocks) after each block: ``ln y`` (failure at 0)
         and the life fraction consumed at the block's level, ``y^(1 - alpha)``
-        (= Miner's sum when all alphas are equal; failure at 1).
+        (= Miner's sum when all alphas are equal; failure at 1; saturates at e^700).
     """
     xp = _xp(n)
     one_m = 1.0 - alpha
@@ -181,14 +184,20 @@ def chaboche_blocks(n, n_f, alpha, *, ln_y0=None):
     out_ln, out_idx = [], []
     ln_y = ln_y0
     for k in range(n.shape[-1]):
-        # equivalent cycles at this level carry the damage: n_eq / N_F = y^(1 - alpha)
-        frac = n[..., k] / n_f[..., k]
+        # equivalent cycles at this level carry the damage: n_eq / N_F = y^(1 - alpha),
+        # summed in logs: a block of small 1 - alpha after one of large 1 - alpha (or the
+        # reverse) raises y to powers whose exp overflows long after failure
+        ln_frac = xp.log(n[..., k] / n_f[..., k])
         if k > 0 or ln_y0 is not None:
-            frac = xp.exp(one_m[..., k] * ln_y) + frac
-        ln_y = xp.log(frac) / one_m[..., k]
+            ln_frac = xp.logaddexp(one_m[..., k] * ln_y, ln_frac)
+        ln_y = ln_frac / one_m[..., k]
         out_ln.append(ln_y)
-        out_idx.append(frac)
-    return xp.stack(out_ln, -1), xp.stack(out_idx, -1)
+        out_idx.append(ln_frac)
+    ln_idx = xp.stack(out_idx, -1)
+    # the index saturates at e^700 (~1e304, failure long before) so it stays finite
+    cap = _LN_INDEX_MAX
+    ln_idx = xp.clip(ln_idx, None, cap) if xp is np else ln_idx.clamp(max=cap)
+    return xp.stack(out_ln, -1), xp.exp(ln_idx)
 
 
 def two_level_remaining(r1, alpha1, alpha2):

@@ -200,7 +200,12 @@ class LifeLimitState:
         s_eq = e * (d / nc) ** (1.0 / m)
         n_cyc = trucks * nc
         n_f = sn * a_sn / s_eq**m
-        alpha = chaboche_alpha(s_eq, self.chaboche)
+        # A maximum stress at sigma_u is static fracture, a failed point, not bad input:
+        # FORM and sampling visit such points far out in u (huge stress error, or the
+        # table's linear continuation at long-consumed plates). alpha is taken just
+        # below that stress there; N_F = A / S^m, not alpha, carries the failure.
+        cap = 2.0 * (self.chaboche.sigma_u_mpa - self.chaboche.mean_stress_mpa) * (1.0 - 1e-6)
+        alpha = chaboche_alpha(s_eq.clamp(max=cap), self.chaboche)
         return chaboche_blocks(n_cyc, n_f, alpha)[1]
 
     def thickness_margin(self, x, t_end):

@@ -58,7 +58,7 @@ def setup(tmp_path_factory):
             },
         },
     )
-    doe = DoeConfig.from_scenario(sc, n_points=48, replicates=4, seed=5)
+    doe = DoeConfig(n_points=48, replicates=4, seed=5)  # the scenario's box, not [doe]'s
     space = DesignSpace.from_scenario(sc, doe)
     path = tmp_path_factory.mktemp("chk") / "runs.sqlite"
     store = RunStore(path, physics_model_version(sc))

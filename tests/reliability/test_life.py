@@ -225,3 +225,19 @@ def test_surrogate_source_object_is_accepted():
     a = life_curve(sc, src)
     b = life_curve(sc, AnalyticSurrogate())
     assert_allclose(a["beta"], b["beta"], rtol=1e-12)
+
+
+def test_chaboche_far_out_point_is_a_failure_not_an_error():
+    # FORM visits points where the maximum stress passes sigma_u (static fracture):
+    # the limit state must call them failed (g < 0, finite), not raise
+    import torch
+
+    from reliability.life import life_limit_state
+
+    ls = life_limit_state(_closed_form_scenario(damage="chaboche"))
+    names = list(ls.names)
+    x = torch.tensor(ls.joint().to_x(np.zeros((2, len(names)))), dtype=torch.float64)
+    x[1, names.index("stress_error")] = 1e6  # S_eq ~ 2e7 MPa >> sigma_u
+    g = ls.g_fatigue(x, 10)
+    assert torch.isfinite(g).all()
+    assert g[0] > 0 > g[1]

@@ -8,13 +8,23 @@ from surrogate.config import DoeConfig
 from surrogate.design import DesignSpace, Variable, replicate_seed
 
 
-def test_bounds_come_from_the_scenario(quick, quick_space):
-    sp = quick_space.variable("speed_mps")
+def test_bounds_come_from_the_scenario(quick):
+    # without [doe] ranges: the traffic's speed support and twice the end-of-life penetration
+    space = DesignSpace.from_scenario(quick, DoeConfig())
+    sp = space.variable("speed_mps")
     assert (sp.low, sp.high) == (quick.traffic.speed.low, quick.traffic.speed.high)
-    pen = quick_space.variable("penetration_um")
+    pen = space.variable("penetration_um")
     c_end = quick.deterioration.corrosion.penetration_um(quick.deterioration.service_life_years)
     assert pen.low == 0.0 and np.isclose(pen.high, 2 * c_end)
-    assert quick_space.variable("vehicle").levels == ("hs20", "two_axle")
+    assert space.variable("vehicle").levels == ("hs20", "two_axle")
+
+
+def test_doe_ranges_override_the_scenario(quick, quick_space):
+    doe = DoeConfig.from_scenario(quick)
+    assert doe.speed_range_mps is not None and doe.penetration_range_um is not None
+    sp, pen = quick_space.variable("speed_mps"), quick_space.variable("penetration_um")
+    assert (sp.low, sp.high) == tuple(doe.speed_range_mps)
+    assert (pen.low, pen.high) == tuple(doe.penetration_range_um)
 
 
 @pytest.mark.parametrize("method", ["sobol", "lhs"])

@@ -123,7 +123,10 @@ def test_two_concurrent_does_compute_each_run_once(tmp_path):
 
 def _thin_out_scenario(tmp_path):
     """The quick scenario with penetrations that consume the web (every run fails)."""
-    text = QUICK.read_text() + "\n[doe]\npenetration_range_um = [20000.0, 30000.0]\n"
+    text = QUICK.read_text().replace(
+        "penetration_range_um = [0.0, 5500.0]", "penetration_range_um = [20000.0, 30000.0]"
+    )
+    assert "20000.0" in text
     path = tmp_path / "thin.toml"
     path.write_text(text)
     return path
