@@ -12,7 +12,8 @@ of :mod:`reliability.limit_state` is solved at the block's end:
 
 Two failure modes are solved separately: fatigue (``beta_fatigue``) and the plate
 reaching the minimum thickness (``beta_corrosion``: section loss, a strength criterion,
-not fatigue); ``beta`` is their series system (``pf_f + pf_c`` for FORM/SORM/IS, sampled
+not fatigue; exact by quadrature over B, :mod:`reliability.plate`, for every method but
+``mc``); ``beta`` is their series system (``pf_f + pf_c`` for FORM/SORM/IS, sampled
 for MC). The fatigue life is the first block end where ``beta_fatigue`` falls below the target
 (default 3.5 [ours]; fatigue targets in the literature span about 1.5–3.8 by
 inspectability and consequence, JCSS Probabilistic Model Code and Eurocode 0
@@ -38,6 +39,7 @@ from .config import METHODS, ReliabilityConfig, reliability_config
 from .form import form
 from .limit_state import LifeLimitState
 from .load import block_loads
+from .plate import plate_consumption
 from .sampling import MIN_FAILURES, importance_sampling
 from .sorm import sorm
 
@@ -182,6 +184,11 @@ def _form_blocks(ls, joint, cfg, method, progress, blocks):
     """Per block: the method on the fatigue mode, FORM on the plate-consumption mode."""
     rows, u0, uc = [], None, None
     rng = np.random.default_rng(cfg.seed)
+    # the plate-consumption mode exactly, by quadrature (FORM per block is the fallback)
+    plate = None
+    if ls.has_corrosion_mode:
+        plate = plate_consumption(ls, joint, ls.loads.t_end[list(blocks)])
+        plate = None if plate is None else dict(zip(blocks, plate, strict=True))
     with _bar(len(blocks), progress) as bar:
         for k in blocks:
             g = ls.for_block(k)
@@ -194,6 +201,8 @@ def _form_blocks(ls, joint, cfg, method, progress, blocks):
             corr = None
             if not ls.has_corrosion_mode and ls.mean_consumed(k):
                 corr = _Certain()
+            elif plate is not None:
+                corr = plate[k]
             elif ls.has_corrosion_mode and ls.loads.exposure_years(ls.loads.t_end[k]) > 0:
                 corr = _form(ls.for_block(k, "corrosion"), joint, uc)
                 uc = corr.design_point_u

@@ -219,13 +219,9 @@ class LifeLimitState:
         import torch
 
         lo = self.loads
-        if lo.corrosion is None or not any(lo.faces().values()):
+        allow = self.plate_allowance_um()
+        if allow is None:
             return None
-        allow = min(
-            (lo.thickness_m[p] - lo.min_thickness_m) * 1e6 / nf
-            for p, nf in lo.faces().items()
-            if nf
-        )
         if allow <= 0:
             return torch.full((x.shape[0], len(np.atleast_1d(t_end))), -1.0, dtype=x.dtype)
         te = torch.as_tensor(lo.exposure_years(np.atleast_1d(t_end)), dtype=x.dtype)
@@ -235,6 +231,18 @@ class LifeLimitState:
         ln_c = torch.log(a.clamp(min=1e-300, max=1e300)) + b.clamp(max=1e3) * lt
         margin = float(np.log(allow)) - ln_c
         return torch.where(pos, margin, torch.full_like(margin, float(np.log(1e6))))
+
+    def plate_allowance_um(self) -> float | None:
+        """Penetration per face (µm) at which the first plate reaches the minimum thickness
+        (None when nothing corrodes): ``min over plates (t_0 - t_min) / faces``."""
+        lo = self.loads
+        if lo.corrosion is None or not any(lo.faces().values()):
+            return None
+        return min(
+            (lo.thickness_m[p] - lo.min_thickness_m) * 1e6 / nf
+            for p, nf in lo.faces().items()
+            if nf
+        )
 
     def _corrosion_ab(self, x):
         """Corrosion A (µm) and B as (n, 1) columns: sampled, or their means when not random."""
