@@ -194,12 +194,20 @@ def truncated(dist: rv_continuous_frozen, low: float, high: float) -> rv_continu
     def _isf(self, q):
         return np.clip(dist.isf(sf_lo - (1.0 - q) * mass), lo_s, hi_s)
 
+    def _stats(self):
+        # the parent's conditional moments by adaptive quadrature (milliseconds), not
+        # scipy's generic moments from integrals of ppf (about a second each)
+        m1 = dist.expect(lambda x: x, lb=low, ub=high, conditional=True)
+        m2 = dist.expect(lambda x: (x - m1) ** 2, lb=low, ub=high, conditional=True)
+        return m1, m2, None, None
+
     name = f"truncated_{dist.dist.name}"
     cls = type(
         name,
         (stats.rv_continuous,),
-        {"_pdf": _pdf, "_logpdf": _logpdf, "_cdf": _cdf, "_sf": _sf, "_ppf": _ppf, "_isf": _isf},
-    )
+        {"_pdf": _pdf, "_logpdf": _logpdf, "_cdf": _cdf, "_sf": _sf, "_ppf": _ppf,
+         "_isf": _isf, "_stats": _stats},
+    )  # fmt: skip
     return cls(a=lo_s, b=hi_s, name=name)()
 
 

@@ -16,10 +16,11 @@ def test_life_json_and_plot_on_the_quick_preset(capsys, tmp_path):
     out = json.loads(capsys.readouterr().out)
     assert out["target_beta"] == 3.5
     # fatigue life apart from the plate-consumption (section-loss) life; the system is the
-    # earlier of the two (quick: marine carbon steel, untruncated corrosion exponent B)
+    # earlier of the two (quick: marine carbon steel, B truncated at 1: no plate is consumed
+    # at beta 3.5 within 30 years, so fatigue governs)
     assert out["life_years"] == 15.0
-    assert out["section_loss_life_years"] == 5.0 and out["system_life_years"] == 5.0
-    assert out["governing"] == "section_loss"
+    assert out["section_loss_life_years"] is None and out["system_life_years"] == 15.0
+    assert out["governing"] == "fatigue"
     years = [r["year"] for r in out["curve"]]
     assert years == [5.0, 10.0, 15.0, 20.0, 25.0, 30.0]
     betas = [r["beta"] for r in out["curve"]]

@@ -101,3 +101,17 @@ def test_make_distribution(spec, expected):
 def test_bad_distribution_input(call, match):
     with pytest.raises(InputError, match=match):
         call()
+
+
+def test_truncated_lognormal_moments_by_quadrature_of_its_pdf():
+    from scipy import integrate
+
+    from reliability.variables import lognormal, truncated
+
+    d = lognormal(0.593, 0.40)
+    tr = truncated(d, 0.0, 1.0)
+    mass = d.cdf(1.0)
+    m = integrate.quad(lambda x: x * d.pdf(x), 0, 1, epsabs=1e-14)[0] / mass
+    v = integrate.quad(lambda x: (x - m) ** 2 * d.pdf(x), 0, 1, epsabs=1e-14)[0] / mass
+    assert abs(tr.mean() - m) < 1e-10 and abs(tr.var() - v) < 1e-10
+    assert tr.mean() < d.mean()
