@@ -49,6 +49,7 @@ __all__ = [
     "chaboche_damage",
     "chaboche_m_constant",
     "chaboche_blocks",
+    "chaboche_log_blocks",
     "two_level_remaining",
 ]
 
@@ -173,6 +174,19 @@ def chaboche_blocks(n, n_f, alpha, *, ln_y0=None):
         (= Miner's sum when all alphas are equal; failure at 1; saturates at e^700).
     """
     xp = _xp(n)
+    ln_y, ln_idx = chaboche_log_blocks(n, n_f, alpha, ln_y0=ln_y0)
+    return ln_y, xp.exp(ln_idx)
+
+
+def chaboche_log_blocks(n, n_f, alpha, *, ln_y0=None):
+    """:func:`chaboche_blocks` in logs.
+
+    Returns
+    -------
+    (ln_y, ln_index) : as :func:`chaboche_blocks`, with the index in logs (``ln y^(1 -
+        alpha)``, capped at 700), which stays finite however small the damage.
+    """
+    xp = _xp(n)
     one_m = 1.0 - alpha
     if xp is np:
         n, n_f = np.asarray(n, float), np.asarray(n_f, float)
@@ -197,7 +211,7 @@ def chaboche_blocks(n, n_f, alpha, *, ln_y0=None):
     # the index saturates at e^700 (~1e304, failure long before) so it stays finite
     cap = _LN_INDEX_MAX
     ln_idx = xp.clip(ln_idx, None, cap) if xp is np else ln_idx.clamp(max=cap)
-    return xp.stack(out_ln, -1), xp.exp(ln_idx)
+    return xp.stack(out_ln, -1), ln_idx
 
 
 def two_level_remaining(r1, alpha1, alpha2):

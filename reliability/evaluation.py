@@ -54,19 +54,24 @@ class TorchLimitState:
         self.fn = fn
         self.dtype = torch.float64 if dtype is None else dtype
 
-    def __call__(self, x: np.ndarray) -> np.ndarray:
+    def __call__(self, x: np.ndarray, *args) -> np.ndarray:
         import torch
 
         with torch.no_grad():
-            g = self.fn(torch.as_tensor(np.asarray(x, dtype=float), dtype=self.dtype))
+            g = self.fn(torch.as_tensor(np.asarray(x, dtype=float), dtype=self.dtype), *args)
         return g.detach().cpu().numpy().astype(float)
 
-    def value_and_grad(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """g (n,) and dg/dx (n, d) at x (n, d), by one forward and one backward pass."""
+    def value_and_grad(self, x: np.ndarray, *args) -> tuple[np.ndarray, np.ndarray]:
+        """g (n,) and dg/dx (n, d) at x (n, d), by one forward and one backward pass.
+
+        ``args`` (e.g. the problem of each row, :func:`reliability.form.form_batch`) are
+        passed to ``fn``. Rows must not depend on each other: the gradient is that of the
+        sum of g over rows.
+        """
         import torch
 
         xt = torch.as_tensor(np.asarray(x, dtype=float), dtype=self.dtype).requires_grad_(True)
-        g = self.fn(xt)
+        g = self.fn(xt, *args)
         (grad,) = torch.autograd.grad(g.sum(), xt)
         return g.detach().cpu().numpy().astype(float), grad.detach().cpu().numpy().astype(float)
 
@@ -84,6 +89,10 @@ class LimitStateEvaluator:
         torch tensors); "fd": finite differences even for a torch limit state.
     fd_step : float
         Central-difference step in u (standard deviations).
+    n_problems : int, optional
+        A batch of limit states (:func:`reliability.form.form_batch`): ``limit_state(x,
+        problems)`` gets the problem index (int array (n,)) of each row of x, and calls are
+        counted per problem (``calls``, ``batches``). None: one limit state ``g(x)``.
     """
 
     def __init__(
@@ -93,6 +102,7 @@ class LimitStateEvaluator:
         *,
         gradient: GradientMode = "auto",
         fd_step: float = 1e-4,
+        n_problems: int | None = None,
     ) -> None:
         if not isinstance(joint, JointDistribution):
             raise InputError(f"joint must be a JointDistribution, got {type(joint).__name__}")
@@ -108,8 +118,20 @@ class LimitStateEvaluator:
         self.joint = joint
         self.autograd = gradient != "fd" and isinstance(limit_state, TorchLimitState)
         self.fd_step = float(fd_step)
+        self.batched = n_problems is not None
         self.n_calls = 0
         self.n_batches = 0
+        self.calls = np.zeros(1 if n_problems is None else int(n_problems), dtype=int)
+        self.batches = np.zeros_like(self.calls)
+
+    def _count(self, problems: np.ndarray) -> None:
+        self.n_calls += problems.size
+        self.n_batches += 1
+        np.add.at(self.calls, problems, 1)
+        self.batches[np.unique(problems)] += 1
+
+    def _args(self, problems: np.ndarray) -> tuple:
+        return (problems,) if self.batched else ()
 
     def _check(self, g, x: np.ndarray) -> np.ndarray:
         g = np.asarray(g, dtype=float)
@@ -130,42 +152,56 @@ class LimitStateEvaluator:
             )
         return g
 
-    def value_x(self, x: np.ndarray) -> np.ndarray:
-        """g at physical points x (n, d)."""
+    def value_x(self, x: np.ndarray, problems: np.ndarray | None = None) -> np.ndarray:
+        """g at physical points x (n, d) (of ``problems`` (n,) for a batch)."""
         x = np.atleast_2d(x)
-        self.n_calls += x.shape[0]
-        self.n_batches += 1
-        return self._check(self.limit_state(x), x)
+        problems = np.zeros(x.shape[0], dtype=int) if problems is None else problems
+        self._count(problems)
+        return self._check(self.limit_state(x, *self._args(problems)), x)
 
-    def value(self, u: np.ndarray) -> np.ndarray:
+    def value(self, u: np.ndarray, problems: np.ndarray | None = None) -> np.ndarray:
         """g at standard-normal points u (n, d) -> (n,)."""
-        return self.value_x(self.joint.to_x(np.atleast_2d(u)))
+        return self.value_x(self.joint.to_x(np.atleast_2d(u)), problems)
 
     def value_and_grad(self, u: np.ndarray, g: float | None = None) -> tuple[float, np.ndarray]:
         """g(u) and dg/du (d,) at one point u (d,); ``g`` (if known) saves one call."""
         u = np.asarray(u, dtype=float)
+        gv, grad = self.values_and_grads(
+            u[None, :], np.zeros(1, dtype=int), None if g is None else np.array([g], float)
+        )
+        return float(gv[0]), grad[0]
+
+    def values_and_grads(
+        self, u: np.ndarray, problems: np.ndarray, g: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """g (n,) and dg/du (n, d) at points u (n, d) of ``problems`` (n,); ``g`` (if known)
+        saves one call per point (finite differences)."""
+        u = np.atleast_2d(np.asarray(u, dtype=float))
+        n, d = u.shape
         if self.autograd:
-            x, dxdz = self.joint.to_x_with_jacobian(u[None, :])
-            self.n_calls += 1
-            self.n_batches += 1
-            gv, gx = self.limit_state.value_and_grad(x)
+            x, dxdz = self.joint.to_x_with_jacobian(u)
+            self._count(problems)
+            gv, gx = self.limit_state.value_and_grad(x, *self._args(problems))
             gv = self._check(gv, x)
-            grad = self.joint.cholesky.T @ (dxdz[0] * np.asarray(gx, dtype=float).reshape(-1))
-            if not np.all(np.isfinite(grad)):
+            # dg/du = L^T diag(dx/dz) dg/dx, row by row
+            grad = (dxdz * np.asarray(gx, dtype=float).reshape(n, d)) @ self.joint.cholesky
+            bad = ~np.all(np.isfinite(grad), axis=1)
+            if bad.any():
+                i = int(np.argmax(bad))
                 raise InputError(
-                    f"limit state gradient is not finite at x={self.joint.to_dict(x[0])}"
+                    f"limit state gradient is not finite at x={self.joint.to_dict(x[i])}"
                 )
-            return float(gv[0]), grad
-        h, d = self.fd_step, self.joint.dim
+            return gv, grad
+        h = self.fd_step
         steps = np.vstack([np.eye(d) * h, -np.eye(d) * h])
-        pts = u[None, :] + steps
         if g is None:
-            pts = np.vstack([u[None, :], pts])
-        vals = self.value(pts)
+            steps = np.vstack([np.zeros((1, d)), steps])
+        pts = (u[:, None, :] + steps[None, :, :]).reshape(-1, d)
+        vals = self.value(pts, np.repeat(problems, steps.shape[0])).reshape(n, -1)
         if g is None:
-            g, vals = float(vals[0]), vals[1:]
-        grad = (vals[:d] - vals[d:]) / (2.0 * h)
-        return float(g), grad
+            g, vals = vals[:, 0], vals[:, 1:]
+        grad = (vals[:, :d] - vals[:, d:]) / (2.0 * h)
+        return np.asarray(g, float), grad
 
     def hessian(self, u: np.ndarray, g: float, step: float) -> np.ndarray:
         """Symmetric d x d Hessian of g in u at u by central differences.

@@ -22,6 +22,7 @@ importance sampling at that block (``curve.attrs["importance_sampling"]``).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import sys
@@ -35,7 +36,7 @@ from scipy import stats
 from physics.errors import ConvergenceWarning, ExtrapolationWarning, InputError
 
 from .config import METHODS, ReliabilityConfig, reliability_config
-from .form import form
+from .form import form, form_batch
 from .limit_state import LifeLimitState
 from .load import block_loads
 from .sampling import MIN_FAILURES, importance_sampling
@@ -115,6 +116,28 @@ def fatigue_life(curve, target_beta: float = 3.5, column: str = "beta_fatigue") 
     return float(curve["year"].iloc[below[0]]) if below.size else None
 
 
+@contextlib.contextmanager
+def _torch_threads(n: int = 1):
+    """torch's intra-op threads set to ``n`` inside, restored after.
+
+    The life analysis runs thousands of small tensor operations (a FORM batch is ~10^4
+    elements, an IS batch ~10^5): with a thread pool each one pays a fork/join, and on a
+    loaded machine the pool's threads wait for cores. Measured on the 2-core machine
+    under load (bench_life's scenario): ln D of 2000 samples x 22 blocks 0.49 s with 2
+    threads, 3.4 ms with 1; of 20000 x 100 blocks 0.59 s and 0.29 s.
+    """
+    import torch
+
+    old = torch.get_num_threads()
+    if old != n:
+        torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        if old != n:
+            torch.set_num_threads(old)
+
+
 def _bar(n: int, progress: bool):
     from tqdm import tqdm
 
@@ -178,29 +201,52 @@ def _method_at(g, joint, res, method, cfg, rng):
     return res
 
 
+def _form_all(ls, joint, blocks, mode):
+    """FORM of ``mode`` at every block of ``blocks``, in lock step from the origin (one
+    batched call per iteration, :func:`form_batch`); a block that does not converge is
+    solved again alone, warm-started from the previous block's design point."""
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always", ConvergenceWarning)
+        res = form_batch(ls.for_blocks(blocks, mode), joint, len(blocks))
+    for i, r in enumerate(res):
+        if not r.converged:
+            u0 = res[i - 1].design_point_u if i > 0 and res[i - 1].converged else None
+            res[i] = _form(ls.for_block(int(blocks[i]), mode), joint, u0)
+            if not res[i].converged and u0 is None:
+                warnings.warn(
+                    f"FORM ({mode} mode) did not converge at block {int(blocks[i])}; "
+                    "row flagged converged=False",
+                    ConvergenceWarning,
+                    stacklevel=4,
+                )
+    return res
+
+
 def _form_blocks(ls, joint, cfg, method, progress, blocks):
     """Per block: the method on the fatigue mode, FORM on the plate-consumption mode."""
-    rows, u0, uc = [], None, None
+    rows = []
     rng = np.random.default_rng(cfg.seed)
+    fatigue = _form_all(ls, joint, blocks, "fatigue")
+    corr = {}
+    if ls.has_corrosion_mode:
+        exposed = [k for k in blocks if ls.loads.exposure_years(ls.loads.t_end[k]) > 0]
+        if exposed:
+            corr = dict(zip(exposed, _form_all(ls, joint, exposed, "corrosion"), strict=True))
     with _bar(len(blocks), progress) as bar:
-        for k in blocks:
+        for k, res in zip(blocks, fatigue, strict=True):
             g = ls.for_block(k)
-            res = _form(g, joint, u0)
             before = ls.n_outside_box
-            out = _method_at(g, joint, res, method, cfg, rng)
+            out = _method_at(g, joint, res, method, cfg, rng) if method != "form" else res
             n_out = ls.n_outside_box - before if method == "is" else 0
-            u0 = res.design_point_u
             calls = out.n_calls + (res.n_calls if out is not res else 0)
-            corr = None
+            c = corr.get(k)
             if not ls.has_corrosion_mode and ls.mean_consumed(k):
-                corr = _Certain()
-            elif ls.has_corrosion_mode and ls.loads.exposure_years(ls.loads.t_end[k]) > 0:
-                corr = _form(ls.for_block(k, "corrosion"), joint, uc)
-                uc = corr.design_point_u
-                calls += corr.n_calls
+                c = _Certain()
+            elif c is not None:
+                calls += c.n_calls
             if method != "is":  # FORM/SORM: is the fatigue design point inside the box?
                 n_out = int(ls.outside_box(joint.to_x(res.design_point_u[None, :]))[: k + 1].sum())
-            rows.append((k, out, res, corr, calls, n_out))
+            rows.append((k, out, res, c, calls, n_out))
             bar.update(1)
     return rows
 
@@ -366,6 +412,13 @@ def life_curve(
     method = method or cfg.method
     if method not in METHODS:
         raise InputError(f"method must be one of {list(METHODS)}, got {method!r}")
+    with _torch_threads(1):
+        df = _life_curve(scenario, stress, cfg, method, progress)
+    df.attrs["wall_time_s"] = time.perf_counter() - t0
+    return df
+
+
+def _life_curve(scenario, stress, cfg, method, progress):
     ls = life_limit_state(scenario, stress, cfg)
     joint = ls.joint()
     blocks = np.arange(ls.loads.n_blocks)
@@ -390,7 +443,6 @@ def life_curve(
     df.attrs["governing"] = _governing(df.attrs)
     if life is not None and method in ("form", "sorm") and cfg.importance_at_life:
         df.attrs["importance_sampling"] = _is_at(ls, joint, cfg, df, life)
-    df.attrs["wall_time_s"] = time.perf_counter() - t0
     return df
 
 

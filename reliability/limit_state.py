@@ -1,4 +1,4 @@
-"""The fatigue limit state of a corroding detail, ``g = Delta - D(t)``, and its random inputs.
+"""The fatigue limit state of a corroding detail, ``Delta - D(t) <= 0``, and its random inputs.
 
 Random variables (all configurable in ``[reliability.random]``):
 
@@ -46,7 +46,7 @@ from scipy import stats
 from physics.errors import InputError
 from physics.validation import non_negative, positive
 
-from .damage import ChabocheParameters, chaboche_alpha, chaboche_blocks
+from .damage import ChabocheParameters, chaboche_alpha, chaboche_log_blocks
 from .load import BlockLoads
 from .variables import truncated
 
@@ -119,7 +119,7 @@ class RandomInputs:
 
 
 class LifeLimitState:
-    """``g_k(x) = Delta - D(t_k)`` for every block end ``t_k``, on torch or numpy inputs.
+    """Failure ``Delta <= D(t_k)`` for every block end ``t_k``, as ``g_k = ln Delta - ln D(t_k)``.
 
     Parameters
     ----------
@@ -182,8 +182,44 @@ class LifeLimitState:
         """Damage index after blocks ``0..k`` (all blocks: k None) -> (n, k + 1) torch tensor."""
         import torch
 
+        return torch.exp(self.log_damage(x, k))
+
+    def log_damage(self, x, k: int | None = None):
+        """``ln`` of the damage index after blocks ``0..k`` -> (n, k + 1) torch tensor.
+
+        Summed in logs (``logcumsumexp`` of the blocks' ``ln N_b + ln d_b + m ln e -
+        ln(sn_factor A_b)``; Chaboche: the transfer rule in ``ln y``), so it stays finite
+        and smooth at far-out FORM trial points.
+        """
+        import torch
+
+        nk = self.loads.n_blocks if k is None else int(k) + 1
+        terms = self._log_terms(x, nk)
+        return torch.logcumsumexp(terms, dim=1) if self.damage_model == "miner" else terms
+
+    def log_damage_at(self, x, k):
+        """``ln D(t_k)`` per row, k an int or an int array (n,) of each row's block -> (n,).
+
+        Miner: a ``logsumexp`` over each row's blocks ``0..k`` (the later ones masked), a
+        seventh of the cost of the cumulative sum that :meth:`log_damage` returns.
+        """
+        import torch
+
+        k = torch.as_tensor(np.broadcast_to(np.asarray(k, dtype=int), (x.shape[0],)))
+        terms = self._log_terms(x, int(k.max()) + 1)
+        if self.damage_model != "miner":
+            return terms.gather(1, k[:, None])[:, 0]
+        late = torch.arange(terms.shape[1])[None, :] > k[:, None]
+        if late.any():
+            terms = torch.where(late, torch.full_like(terms, -torch.inf), terms)
+        return torch.logsumexp(terms, dim=1)
+
+    def _log_terms(self, x, nk: int):
+        """Miner: each block's ``ln`` damage (n, nk); Chaboche: ``ln`` of the index after
+        each block (the transfer rule is sequential)."""
+        import torch
+
         lo = self.loads
-        nk = lo.n_blocks if k is None else int(k) + 1
         m = lo.m
         pen = self._penetration(x, lo.t_start[:nk])
         if pen is None:
@@ -196,7 +232,7 @@ class LifeLimitState:
         trucks = torch.tensor(lo.trucks[:nk], dtype=x.dtype)
         a_sn = torch.tensor(lo.sn_a_mpa3[:nk], dtype=x.dtype)
         if self.damage_model == "miner":
-            return torch.cumsum(trucks * d * e**m / (sn * a_sn), dim=1)
+            return torch.log(trucks / a_sn) + torch.log(d) + m * torch.log(e) - torch.log(sn)
         s_eq = e * (d / nc) ** (1.0 / m)
         n_cyc = trucks * nc
         n_f = sn * a_sn / s_eq**m
@@ -206,10 +242,12 @@ class LifeLimitState:
         # below that stress there; N_F = A / S^m, not alpha, carries the failure.
         cap = 2.0 * (self.chaboche.sigma_u_mpa - self.chaboche.mean_stress_mpa) * (1.0 - 1e-6)
         alpha = chaboche_alpha(s_eq.clamp(max=cap), self.chaboche)
-        return chaboche_blocks(n_cyc, n_f, alpha)[1]
+        return chaboche_log_blocks(n_cyc, n_f, alpha)[1]
 
-    def thickness_margin(self, x, t_end):
+    def thickness_margin(self, x, t_end, *, per_row: bool = False):
         """Plate-consumption margin at times t_end (k,) -> (n, k); None without corrosion.
+
+        ``per_row``: t_end (n,) holds one time per row of x -> (n,).
 
         ``min over plates ln[(t_0 - t_min) / (faces C)]`` with ``ln C = ln A + B ln t_e``:
         negative once a plate is thinner than the minimum, and linear in ln A and B, so
@@ -227,14 +265,18 @@ class LifeLimitState:
             if nf
         )
         if allow <= 0:
-            return torch.full((x.shape[0], len(np.atleast_1d(t_end))), -1.0, dtype=x.dtype)
+            shape = (x.shape[0],) if per_row else (x.shape[0], len(np.atleast_1d(t_end)))
+            return torch.full(shape, -1.0, dtype=x.dtype)
         te = torch.as_tensor(lo.exposure_years(np.atleast_1d(t_end)), dtype=x.dtype)
         a, b = self._corrosion_ab(x)
+        if per_row:
+            te = te[:, None]  # (n, 1) against A, B of shape (n, 1)
         pos = te > 0
         lt = torch.log(torch.where(pos, te, torch.ones_like(te)))
         ln_c = torch.log(a.clamp(min=1e-300, max=1e300)) + b.clamp(max=1e3) * lt
         margin = float(np.log(allow)) - ln_c
-        return torch.where(pos, margin, torch.full_like(margin, float(np.log(1e6))))
+        margin = torch.where(pos, margin, torch.full_like(margin, float(np.log(1e6))))
+        return margin[:, 0] if per_row else margin
 
     def _corrosion_ab(self, x):
         """Corrosion A (µm) and B as (n, 1) columns: sampled, or their means when not random."""
@@ -247,8 +289,17 @@ class LifeLimitState:
         return torch.full(full, a0, dtype=x.dtype), torch.full(full, b0, dtype=x.dtype)
 
     def g_fatigue(self, x, k: int):
-        """Fatigue mode after block k, ``Delta - D(t_k)``, for x (n, d) torch -> (n,)."""
-        return self._col(x, "delta") - self.damage(x, k)[:, -1]
+        """Fatigue mode after block k, ``ln Delta - ln D(t_k)``, for x (n, d) torch -> (n,).
+
+        The failure set of ``Delta - D <= 0`` (both are positive), written in logs: with
+        lognormal Delta, S-N factor and stress error and a constant stress it is linear in
+        u, and FORM needs one step; ``Delta - D`` is exponential in u, where HL-RF's
+        linearisation at the medians under-predicts D by orders of magnitude at large beta
+        (12 iterations from the origin at beta = 10 instead of 1).
+        """
+        import torch
+
+        return torch.log(self._col(x, "delta")) - self.log_damage_at(x, k)
 
     def g_corrosion(self, x, k: int):
         """Plate-consumption mode at the end of block k (n,); None without corrosion."""
@@ -295,6 +346,36 @@ class LifeLimitState:
             raise InputError("the scenario has no corrosion: no plate-consumption mode")
         return TorchLimitState(lambda x: fn[mode](x, int(k)))
 
+    def for_blocks(self, blocks, mode: str = "fatigue"):
+        """Several blocks' limit states as one batch for :func:`reliability.form.form_batch`:
+        a :class:`~reliability.evaluation.TorchLimitState` ``g(x, problems)`` whose row i
+        is block ``blocks[problems[i]]`` (``"fatigue"`` or ``"corrosion"``).
+
+        One call evaluates the damage path of every row up to the latest block asked for
+        (an (n, k + 1) tensor): the per-call overhead of torch is paid once for all blocks.
+        """
+        import torch
+
+        from .evaluation import TorchLimitState
+
+        blocks = np.asarray(blocks, dtype=int).reshape(-1)
+        if blocks.size == 0 or blocks.min() < 0 or blocks.max() >= self.loads.n_blocks:
+            raise InputError(
+                f"blocks must be in [0, {self.loads.n_blocks - 1}], got {blocks.tolist()}"
+            )
+        if mode not in ("fatigue", "corrosion"):
+            raise InputError(f"mode must be 'fatigue' or 'corrosion', got {mode!r}")
+        if mode == "corrosion" and not self.has_corrosion_mode:
+            raise InputError("the scenario has no corrosion: no plate-consumption mode")
+
+        def fatigue(x, problems):
+            return torch.log(self._col(x, "delta")) - self.log_damage_at(x, blocks[problems])
+
+        def corrosion(x, problems):
+            return self.thickness_margin(x, self.loads.t_end[blocks[problems]], per_row=True)
+
+        return TorchLimitState(fatigue if mode == "fatigue" else corrosion)
+
     def g_modes(self, x: np.ndarray):
         """Both modes of every block for samples x (n, d) numpy (sampling).
 
@@ -305,7 +386,7 @@ class LifeLimitState:
 
         with torch.no_grad():
             xt = torch.as_tensor(np.asarray(x, float))
-            g = self._col(xt, "delta")[:, None] - self.damage(xt)
+            g = torch.log(self._col(xt, "delta"))[:, None] - self.log_damage(xt)
             thick = self.thickness_margin(xt, self.loads.t_end)
         return g.numpy(), None if thick is None else thick.numpy()
 

@@ -76,9 +76,9 @@ class PerTruckTable:
         """Interpolate at penetrations ``pen_um`` (n, k) for the first k blocks (numpy or torch).
 
         Returns ``(d, n_cycles, n_outside)``: (n, n_blocks) arrays and the number of
-        entries outside the grid. Penetrations outside the grid are clamped to its ends
-        (d and N_c are held at the edge values, never extrapolated: an extrapolated N_c
-        could turn negative); they are counted so that the caller reports them.
+        entries outside the grid. Outside the grid ``ln d`` and N_c continue linearly with
+        the end slope (C1; clamping them stalled FORM on the flat part); such entries are
+        counted so that the caller reports them.
         """
         g = self.pen_grid_um
         nb = pen_um.shape[-1]
@@ -125,7 +125,9 @@ class PerTruckTable:
 
 
 def _hermite(y):
-    """Per interval k the Hermite data ``(y_k, s_k, y_k+1, s_k+1)``: array (n_blocks, g-1, 4).
+    """Per interval k the cubic ``c0 + c1 t + c2 t^2 + c3 t^3`` (t in [0, 1]) of the C1
+    Hermite interpolant, and the end slopes: array (n_blocks, g-1, 6) holding
+    ``(c0, c1, c2, c3, s_k, s_k+1)``.
 
     Slopes (per grid step) are central differences, one-sided at the ends: a C1 cubic, so
     FORM does not cycle at grid nodes as it does on a piecewise-linear table.
@@ -135,23 +137,24 @@ def _hermite(y):
     slope[:, 1:-1] = (y[:, 2:] - y[:, :-2]) / 2.0
     slope[:, 0] = y[:, 1] - y[:, 0]
     slope[:, -1] = y[:, -1] - y[:, -2]
-    return np.stack([y[:, :-1], slope[:, :-1], y[:, 1:], slope[:, 1:]], axis=-1)
+    y0, y1, s0, s1 = y[:, :-1], y[:, 1:], slope[:, :-1], slope[:, 1:]
+    c2 = 3.0 * (y1 - y0) - 2.0 * s0 - s1
+    c3 = 2.0 * (y0 - y1) + s0 + s1
+    return np.stack([y0, s0, c2, c3, s0, s1], axis=-1)
 
 
 def _hermite_eval(coef, r, k, t):
     """The Hermite cubic of interval k at local coordinate t (one gather of ``coef``);
-    outside [0, 1] of the end intervals it continues linearly with the end slope."""
-    c = coef.reshape(-1, 4)[r * coef.shape[1] + k]
-    y0, s0, y1, s1 = c[..., 0], c[..., 1], c[..., 2], c[..., 3]
-    last = coef.shape[1] - 1
-    xp_where = np.where if isinstance(t, np.ndarray) else _torch_where()
-    below = (k == 0) & (t < 0)
-    above = (k == last) & (t > 1)
+    outside [0, 1] (only the end intervals reach there) it continues linearly with the
+    end slope: ``cubic(t_c) + s (t - t_c)``, t_c = t clipped to [0, 1]."""
+    flat, i = coef.reshape(-1, coef.shape[-1]), r * coef.shape[1] + k
+    if isinstance(t, np.ndarray):
+        c, xp_where = flat[i], np.where
+    else:  # index_select of the flat rows: 2x faster than advanced indexing in torch
+        c, xp_where = flat.index_select(0, i.reshape(-1)).reshape(*i.shape, -1), _torch_where()
     tc = t.clip(0, 1)
-    t2, t3 = tc * tc, tc * tc * tc
-    cubic = (2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + tc) * s0 + (-2 * t3 + 3 * t2) * y1
-    cubic = cubic + (t3 - t2) * s1
-    return xp_where(below, y0 + s0 * t, xp_where(above, y1 + s1 * (t - 1), cubic))
+    cubic = c[..., 0] + tc * (c[..., 1] + tc * (c[..., 2] + tc * c[..., 3]))
+    return cubic + (t - tc) * xp_where(t < 0, c[..., 4], c[..., 5])
 
 
 def _torch_where():
