@@ -26,7 +26,7 @@ from .damage import (
     two_level_remaining,
 )
 from .evaluation import LimitStateEvaluator, TorchLimitState
-from .form import form, importance_factors
+from .form import form, form_batch, importance_factors
 from .joint import JointDistribution
 from .life import (
     fatigue_life,
@@ -82,6 +82,7 @@ __all__ = [
     "LimitStateEvaluator",
     "ReliabilityResult",
     "form",
+    "form_batch",
     "importance_factors",
     "sorm",
     "importance_sampling",

@@ -357,7 +357,7 @@ def _warn_outside(df) -> None:
         rows = int((df["n_outside_box"] > 0).sum())
         warnings.warn(
             f"{n} penetration value(s) in {rows} block(s) fell outside the stress table's box "
-            "and were clamped to it (column n_outside_box)",
+            "(the table continues linearly there; column n_outside_box)",
             ExtrapolationWarning,
             stacklevel=3,
         )

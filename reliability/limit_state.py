@@ -27,7 +27,7 @@ reaches the minimum thickness first),
 in series with the fatigue mode (``g = min(g_f, g_c)`` for sampling; FORM solves each
 mode and :mod:`reliability.life` combines them); no sample raises. The limit state is
 written in torch, so FORM gets exact gradients by autograd in one call per iteration.
-Penetrations outside the stress table's box are clamped to it and counted
+Penetrations outside the stress table's box continue the table linearly and are counted
 (``n_outside_box``; :meth:`LifeLimitState.outside_box` per block).
 
 The S-N reduction ``A_b`` of corrosion fatigue (``sn_a_mpa3`` of
@@ -149,6 +149,32 @@ class LifeLimitState:
         self.names = tuple(marg)
         self.n_outside_box = 0
         self.n_evaluations = 0
+        if damage == "chaboche":
+            self._check_mean_point()
+
+    def _check_mean_point(self) -> None:
+        """Chaboche: the maximum stress at the variables' means must stay below sigma_u.
+
+        Far-out points that reach sigma_u are failures (:meth:`log_damage`); at the mean
+        point it is bad input (a detail that fails statically under the mean truck).
+        """
+        import torch
+
+        x = torch.tensor([[float(d.mean()) for d in self.marginals.values()]])
+        lo = self.loads
+        pen = self._penetration(x, lo.t_start)
+        pen = torch.zeros((1, lo.n_blocks), dtype=x.dtype) if pen is None else pen
+        d, nc, _ = lo.table.evaluate(pen)
+        s_eq = (self._col(x, "stress_error")[:, None] * (d / nc) ** (1.0 / lo.m))[0].numpy()
+        p = self.chaboche
+        smax = p.mean_stress_mpa + s_eq / 2.0
+        if np.any(smax >= p.sigma_u_mpa):
+            k = int(np.argmax(smax >= p.sigma_u_mpa))
+            raise InputError(
+                f"chaboche: at the mean point the equivalent stress range is {s_eq[k]:.4g} MPa "
+                f"(block ending year {lo.t_end[k]:g}), a maximum stress of {smax[k]:.4g} MPa at "
+                f"or above sigma_u = {p.sigma_u_mpa:g} MPa: static failure, not fatigue"
+            )
 
     def joint(self):
         """The :class:`reliability.joint.JointDistribution` of the random inputs (cached)."""
@@ -233,7 +259,7 @@ class LifeLimitState:
         a_sn = torch.tensor(lo.sn_a_mpa3[:nk], dtype=x.dtype)
         if self.damage_model == "miner":
             return torch.log(trucks / a_sn) + torch.log(d) + m * torch.log(e) - torch.log(sn)
-        s_eq = e * (d / nc) ** (1.0 / m)
+        s_eq = e * (d / nc) ** (1.0 / m)  # the block's equivalent range, MPa
         n_cyc = trucks * nc
         n_f = sn * a_sn / s_eq**m
         # A maximum stress at sigma_u is static fracture, a failed point, not bad input:

@@ -45,6 +45,7 @@ CYCLE_TESTS = ("tests/physics/test_cycles.py", "tests/physics/test_dynamics.py")
 DETERIORATION_TESTS = ("tests/physics/test_deterioration.py",)
 # test_runner.py's Ctrl-C and SIGKILL tests are timing-based; --full still runs them
 STORE_TESTS = ("tests/surrogate/test_store.py", "tests/surrogate/test_runner_inputs.py")
+SEMANTICS_TESTS = ("tests/reliability/test_semantics.py",)
 
 
 @dataclass(frozen=True)
@@ -275,6 +276,63 @@ MUTANTS: tuple[Mutant, ...] = (
         "WHERE 1",
         STORE_TESTS,
         "a stored successful run is overwritten",
+    ),
+    # -- reliability semantics that survived before tests/reliability/test_semantics.py --
+    Mutant(
+        "rel-penetration-block-end",
+        "reliability/limit_state.py",
+        "pen = self._penetration(x, lo.t_start[:nk])",
+        "pen = self._penetration(x, lo.t_end[:nk])",
+        SEMANTICS_TESTS,
+        "a block's stress from the penetration at its end, not its start",
+    ),
+    Mutant(
+        "rel-system-g-max",
+        "reliability/limit_state.py",
+        "return g if thick is None else torch.minimum(g, thick)",
+        "return g if thick is None else torch.maximum(g, thick)",
+        SEMANTICS_TESTS,
+        "series system g = max(g_f, g_c) (both modes must fail)",
+    ),
+    Mutant(
+        "rel-system-g-all-max",
+        "reliability/limit_state.py",
+        "return g if thick is None else np.minimum(g, thick)",
+        "return g if thick is None else np.maximum(g, thick)",
+        SEMANTICS_TESTS,
+        "series system of every block (sampling) = max(g_f, g_c)",
+    ),
+    Mutant(
+        "rel-mc-system-max",
+        "reliability/life.py",
+        "gs = gf if gc is None else np.minimum(gf, gc)",
+        "gs = gf if gc is None else np.maximum(gf, gc)",
+        SEMANTICS_TESTS,
+        "Monte Carlo system failure when both modes fail",
+    ),
+    Mutant(
+        "rel-mc-system-sum",
+        "reliability/life.py",
+        'fails["system"] = fails["system"] + (gs <= 0).sum(axis=0)',
+        'fails["system"] = fails["system"] + (gf <= 0).sum(axis=0) + (gc <= 0).sum(axis=0)',
+        SEMANTICS_TESTS,
+        "Monte Carlo system pf = pf_f + pf_c (double-counts joint failures)",
+    ),
+    Mutant(
+        "rel-form-system-max",
+        "reliability/life.py",
+        "pf = min(1.0, float(out.pf) + pf_c)",
+        "pf = max(float(out.pf), pf_c)",
+        SEMANTICS_TESTS,
+        "FORM system pf = the larger mode, not the series bound",
+    ),
+    Mutant(
+        "rel-chaboche-amplitude",
+        "reliability/damage.py",
+        "    sa = s_range_mpa / 2.0",
+        "    sa = s_range_mpa",
+        SEMANTICS_TESTS,
+        "Chaboche alpha with sigma_a = S instead of S/2",
     ),
 )
 
