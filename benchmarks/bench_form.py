@@ -1,32 +1,27 @@
-"""FORM on a lognormal corrosion-fatigue limit state: iterations, limit-state calls, wall time,
-beside OpenTURNS' FORM on the same problem.
+"""FORM on the default life limit state at a block near the fatigue life: iterations,
+limit-state calls, wall time, beside OpenTURNS' FORM on the same function.
 
-Run: ``.venv/bin/python benchmarks/bench_form.py [--repeats N] [--years T] [--json]``.
+Run: ``.venv/bin/python benchmarks/bench_form.py [--repeats N] [--model FILE.pt] [--json]``.
 
-The problem is of the kind the life analysis solves each year (REFERENCE_DATA.md, "Damage
-and reliability" and the corrosion table): g = Delta - D(t) with
+The problem is :func:`reliability.life.life_limit_state` of bench_life's scenario
+(``experiments/configs/quick.toml``, 100 years in yearly blocks, the **surrogate** stress
+source: a small StressSurrogate fitted on a 48-point x 4-replicate DOE of it, trained here
+unless ``--model`` names a saved one) and its default random variables: critical damage
+Delta, S-N factor, stress model error (lognormal), corrosion A and B of C(t) = A t^B
+(correlated lognormals, Nataf). The block is the one where the fatigue mode's beta first
+falls below 3.5 (the fatigue life). The fatigue mode is solved as the life analysis solves
+it, ``g = ln Delta - ln D(t)``; for comparison also in the linear form ``Delta - D(t)`` (same
+failure set and design point).
 
-* Delta ~ LN(1.0, 0.3) critical Miner sum (Wirsching);
-* A ~ LN(4e12 MPa^3, 0.45), S-N coefficient (about AASHTO category B, Keating & Fisher COV);
-* e ~ LN(1.0, 0.10) stress model error multiplying S_re;
-* corrosion C(t) = a t^b um (carbon steel, urban: a ~ LN(80.2, 0.42), b ~ N(0.593, 0.40 x
-  0.593), rho(a, b) = 0.68 by Nataf);
-* D(t) = sum over years y <= t of N_y (e S_re(y))^3 / A with N_y = 365 ADTT (1 + r)^y
-  cycles (ADTT 1500, r = 2 %) and S_re(y) = S0 / (1 - phi 2 C(y) / t0): a bottom flange
-  of t0 = 20 mm losing both faces, carrying a share phi = 0.5 of the section modulus
-  (S0 = 18 MPa). Plate consumption as a separate failure mode (singular in C) is the
-  life limit state's business (``reliability.limit_state``), not this benchmark's.
-
-Corrosion dominates the importance factors (COV(B) = 0.4 acting through t^B over decades).
-
-Measured, each as the median of ``--repeats`` runs in this process: ours with autograd
-(``TorchLimitState``) and with finite differences in u, both improved HL-RF and HL-RF;
-OpenTURNS' FORM (AbdoRackwitz and Cobyla) on the same Nataf model (our equivalent normal
-correlation in a NormalCopula) with the limit state as a vectorised PythonFunction, its
-gradient by OpenTURNS' centred differences with a step relative to |x| (BlendedStep), and,
-for information, with its default absolute step 1e-5, which cannot resolve A ~ 4e12.
-Calls count points: each finite-difference point is one call; an autograd value+gradient
-is one call; OpenTURNS' count is of points its function was asked for.
+Measured, each the median of ``--repeats`` runs in this process: ours with autograd
+(``TorchLimitState``) and with finite differences in u, improved HL-RF and HL-RF;
+OpenTURNS' FORM (AbdoRackwitz, Cobyla) on the same joint (the same lognormal marginals, our
+equivalent normal correlation in a NormalCopula) with the limit state as a vectorised
+PythonFunction, its gradient by OpenTURNS' centred differences with a step relative to |x|
+(BlendedStep) and, for information, its default absolute step 1e-5, which cannot resolve
+ln of an S-N factor or a corrosion A of ~60 µm alike. All solvers at 1e-6. Calls count
+points: each finite-difference point is one call, an autograd value+gradient is one call,
+OpenTURNS' count is of points its function was asked for.
 """
 
 from __future__ import annotations
@@ -34,44 +29,42 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import time
+import warnings
+from pathlib import Path
 
 import numpy as np
 import torch
 
 import reliability as rel
 
-M, S0_MPA, T0_MM, PHI, ADTT, GROWTH = 3.0, 18.0, 20.0, 0.5, 1500.0, 0.02
-NAMES = ("delta", "A", "e", "corr_a", "corr_b")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_life  # noqa: E402  (the same scenario and surrogate)
 
 
-def make_joint() -> rel.JointDistribution:
-    return rel.JointDistribution(
-        {
-            "delta": rel.lognormal(1.0, 0.3),
-            "A": rel.lognormal(4.0e12, 0.45),
-            "e": rel.lognormal(1.0, 0.10),
-            "corr_a": rel.lognormal(80.2, 0.42),
-            "corr_b": rel.normal(0.593, 0.40 * 0.593),
-        },
-        correlation={("corr_a", "corr_b"): 0.68},
-    )
+def make_problem(model_path: str | None):
+    """(limit state of the fatigue mode at the life block, its linear form, joint, block)."""
+    from reliability.life import life_curve, life_limit_state
+    from surrogate import StressSurrogate
 
+    sc = bench_life._scenario()
+    if model_path and Path(model_path).exists():
+        model = StressSurrogate.load(model_path)
+    else:
+        model = bench_life._model(sc)
+        if model_path:
+            model.save(model_path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        life = life_curve(sc, model).attrs["life_years"]
+    ls = life_limit_state(sc, model)
+    k = int(np.nonzero(ls.loads.t_end == life)[0][0])
 
-def make_limit_state_torch(years: int):
-    """g(x) in torch for x of shape (n, 5), columns NAMES."""
-    y = torch.arange(1, years + 1, dtype=torch.float64)
-    cycles = 365.0 * ADTT * (1.0 + GROWTH) ** y  # (years,)
+    def linear(x):
+        return ls._col(x, "delta") - ls.damage(x, k)[:, -1]
 
-    def g(x):
-        delta, a_sn, e, ca, cb = x.unbind(-1)
-        loss_mm = 2.0e-3 * ca[:, None] * y[None, :] ** cb[:, None]  # both faces, um -> mm
-        # the clamp only acts beyond 1.9 t0 of loss, far outside any design point
-        s_re = S0_MPA / torch.clamp(1.0 - PHI * loss_mm / T0_MM, min=0.05)
-        damage = (cycles[None, :] * (e[:, None] * s_re) ** M).sum(-1) / a_sn
-        return delta - damage
-
-    return g
+    return ls.for_block(k), rel.TorchLimitState(linear), ls.joint(), k, life
 
 
 def _median_time(fn, repeats: int):
@@ -83,37 +76,39 @@ def _median_time(fn, repeats: int):
     return float(np.median(times)), out
 
 
-def _ours(g_torch, joint, repeats):
-    tls = rel.TorchLimitState(g_torch)
+def _ours(tls, tls_linear, joint, repeats):
     plain = tls.__call__  # same torch computation, without autograd: finite differences
     rows = {}
-    for label, ls in (("autograd", tls), ("fd", plain)):
-        for alg in ("ihlrf", "hlrf"):
-            wall, res = _median_time(lambda ls=ls, alg=alg: rel.form(ls, joint, algorithm=alg), repeats)
-            rows[f"ours {alg} {label}"] = {
-                "beta": res.beta, "n_iter": res.n_iter, "n_calls": res.n_calls,
-                "converged": res.converged, "median_wall_s": wall,
-                "design_point_x": res.design_point_x,
-            }
+    cases = [("autograd", tls, "ihlrf"), ("autograd", tls, "hlrf"), ("fd", plain, "ihlrf"),
+             ("fd", plain, "hlrf"), ("autograd, g = Delta - D", tls_linear, "ihlrf")]
+    for label, ls, alg in cases:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            wall, res = _median_time(lambda ls=ls, alg=alg: rel.form(ls, joint, algorithm=alg),
+                                     repeats)
+        rows[f"ours {alg} {label}"] = {
+            "beta": res.beta, "n_iter": res.n_iter, "n_calls": res.n_calls,
+            "converged": res.converged, "median_wall_s": wall,
+            "design_point_x": res.design_point_x,
+        }
     return rows
 
 
-def _openturns(g_torch, joint, repeats):
+def _openturns(tls, joint, repeats):
     try:
         import openturns as ot
     except ImportError:
         return {"openturns": "not installed"}
-    tls = rel.TorchLimitState(g_torch)
-    marg = [
-        ot.LogNormalMuSigma(1.0, 0.3).getDistribution(),
-        ot.LogNormalMuSigma(4.0e12, 0.45 * 4.0e12).getDistribution(),
-        ot.LogNormalMuSigma(1.0, 0.10).getDistribution(),
-        ot.LogNormalMuSigma(80.2, 0.42 * 80.2).getDistribution(),
-        ot.Normal(0.593, 0.40 * 0.593),
-    ]
-    r0 = ot.CorrelationMatrix(5)
-    for i in range(5):
-        for j in range(5):
+    marg = []
+    for name, d in zip(joint.names, joint.marginals, strict=True):
+        if d.dist.name != "lognorm" or d.kwds.get("loc", 0.0) != 0.0:
+            return {"openturns": f"{name}: only untruncated lognormal marginals are mapped"}
+        s, scale = d.kwds.get("s", d.args[0] if d.args else None), d.kwds.get("scale", 1.0)
+        marg.append(ot.LogNormal(math.log(scale), s, 0.0))
+    dim = joint.dim
+    r0 = ot.CorrelationMatrix(dim)
+    for i in range(dim):
+        for j in range(dim):
             r0[i, j] = joint.normal_correlation[i, j]
     dist = ot.JointDistribution(marg, ot.NormalCopula(r0))
     rows = {}
@@ -128,10 +123,10 @@ def _openturns(g_torch, joint, repeats):
 
             def run(solver_name=solver_name, step_label=step_label, counter=counter, fsample=fsample):
                 counter[0] = 0
-                f = ot.PythonFunction(5, 1, func_sample=fsample)
+                f = ot.PythonFunction(dim, 1, func_sample=fsample)
                 if step_label == "relative step":
-                    # h_i = 1e-6 (|x_i| + 1e-3): resolves A ~ 4e12 and Delta ~ 1 alike
-                    step = ot.BlendedStep([1e-6] * 5, 1e-3)
+                    # h_i = 1e-6 (|x_i| + 1e-3): resolves A ~ 60 µm and Delta ~ 1 alike
+                    step = ot.BlendedStep([1e-6] * dim, 1e-3)
                     f.setGradient(ot.CenteredFiniteDifferenceGradient(step, f.getEvaluation()))
                 event = ot.ThresholdEvent(ot.CompositeRandomVector(f, ot.RandomVector(dist)), ot.Less(), 0.0)
                 solver = getattr(ot, solver_name)()
@@ -155,7 +150,7 @@ def _openturns(g_torch, joint, repeats):
                 "n_calls": calls,
                 "n_iter": res.getOptimizationResult().getIterationNumber(),
                 "median_wall_s": wall,
-                "design_point_x": dict(zip(NAMES, x.tolist(), strict=True)),
+                "design_point_x": dict(zip(joint.names, x.tolist(), strict=True)),
             }
     return rows
 
@@ -163,25 +158,26 @@ def _openturns(g_torch, joint, repeats):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=9)
-    ap.add_argument("--years", type=int, default=75)
+    ap.add_argument("--model", default=None, help="saved surrogate (trained and saved if absent)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    joint = make_joint()
-    g = make_limit_state_torch(args.years)
-    rows = _ours(g, joint, args.repeats) | _openturns(g, joint, args.repeats)
+    torch.set_num_threads(1)  # as life_curve runs it
+    tls, tls_linear, joint, k, life = make_problem(args.model)
+    rows = _ours(tls, tls_linear, joint, args.repeats) | _openturns(tls, joint, args.repeats)
     if args.json:
-        print(json.dumps({"years": args.years, "repeats": args.repeats, "rows": rows}, indent=2))
+        print(json.dumps({"block": k, "year": life, "repeats": args.repeats, "rows": rows},
+                         indent=2))
         return
-    print(f"FORM on the corrosion-fatigue limit state at t = {args.years} years "
-          f"(median of {args.repeats} runs)")
-    print(f"{'method':40s} {'beta':>9s} {'iter':>5s} {'calls':>6s} {'wall ms':>9s}")
+    print(f"FORM on the default life limit state (quick.toml, surrogate stress), fatigue mode "
+          f"at block {k} (year {life:g}, the fatigue life); median of {args.repeats} runs")
+    print(f"{'method':44s} {'beta':>11s} {'iter':>5s} {'calls':>6s} {'wall ms':>9s}")
     for name, r in rows.items():
         if not isinstance(r, dict) or "error" in r:
-            print(f"{name:40s} {r if not isinstance(r, dict) else r['error']}")
+            print(f"{name:44s} {r if not isinstance(r, dict) else r['error']}")
             continue
         beta = r["beta"]
-        print(f"{name:40s} {beta:9.5f} {r['n_iter']:5d} {r['n_calls']:6d} {1e3 * r['median_wall_s']:9.2f}"
-              + ("" if math.isfinite(beta) else "  (not finite)"))
+        print(f"{name:44s} {beta:11.7f} {r['n_iter']:5d} {r['n_calls']:6d} "
+              f"{1e3 * r['median_wall_s']:9.2f}" + ("" if math.isfinite(beta) else "  (not finite)"))
 
 
 if __name__ == "__main__":

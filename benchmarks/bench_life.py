@@ -4,12 +4,13 @@ Setup (not timed): a small StressSurrogate trained on a 48-point x 4-replicate D
 the quick preset; the scenario is quick.toml with a 100-year life in yearly blocks, the
 default random variables (critical damage, S-N constant, stress model error, corrosion A
 and B) and the surrogate stress source. Timed: ``life_curve`` (schedule, stress table,
-FORM on the fatigue mode and on the plate-consumption mode every block, warm-started, and
-importance sampling at the life), median of ``--repeats`` runs in one process. Reported:
-wall time against the 1 s target, FORM iterations and limit-state calls per block on the
-fatigue mode (targets <= 10 and <= 30), the life and IS's beta at it.
+FORM on the fatigue mode and on the plate-consumption mode of every block, all blocks in
+lock step from the origin, and importance sampling at the life), median of ``--repeats``
+runs in one process. Reported: wall time against the 1 s target, FORM iterations and
+limit-state calls per block on the fatigue mode (targets <= 10 and <= 30), the life and
+IS's beta at it. ``--model FILE.pt`` reuses a saved surrogate (trained and saved if absent).
 
-    python benchmarks/bench_life.py [--repeats 3] [--json]
+    python benchmarks/bench_life.py [--repeats 3] [--model FILE.pt] [--json]
 """
 
 from __future__ import annotations
@@ -55,32 +56,35 @@ def _model(sc):
 
 
 def main() -> None:
-    from reliability.form import form
+    from reliability.form import form_batch
     from reliability.life import life_curve, life_limit_state
+    from surrogate import StressSurrogate
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--model", default=None, help="saved surrogate (trained and saved if absent)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     sc = _scenario()
-    model = _model(sc)
+    if args.model and Path(args.model).exists():
+        model = StressSurrogate.load(args.model)
+    else:
+        model = _model(sc)
+        if args.model:
+            model.save(args.model)
     life_curve(sc, model)  # warm-up: imports, torch, bridge cache
     times, curve = [], None
     for _ in range(args.repeats):
         t0 = time.perf_counter()
         curve = life_curve(sc, model)
         times.append(time.perf_counter() - t0)
-    # FORM on the fatigue mode alone, warm-started as in life_curve
+    # FORM on the fatigue mode alone, all blocks in lock step as in life_curve
     ls = life_limit_state(sc, model)
-    joint = ls.joint()
-    iters, calls, u0 = [], [], None
-    for k in range(ls.loads.n_blocks):
-        r = form(ls.for_block(k), joint, u0=u0)
-        u0 = r.design_point_u
-        iters.append(r.n_iter)
-        calls.append(r.n_calls)
-    iters, calls = np.array(iters), np.array(calls)
+    blocks = np.arange(ls.loads.n_blocks)
+    res = form_batch(ls.for_blocks(blocks), ls.joint(), blocks.size)
+    iters = np.array([r.n_iter for r in res])
+    calls = np.array([r.n_calls for r in res])
     is_ = curve.attrs["importance_sampling"] or {}
     out = {
         "blocks": int(len(curve)),
