@@ -394,11 +394,13 @@ def life_curve(
         One row per block end. Columns: ``year``; ``beta, pf`` of the **series system**
         (fatigue or plate reaching the minimum thickness); ``beta_fatigue, pf_fatigue`` of
         the fatigue mode (by ``method``); ``beta_corrosion, pf_corrosion`` of the
-        section-loss mode (FORM; MC: sampled; ``inf``/0 when it cannot occur);
+        section-loss mode (exact quadrature, :mod:`reliability.plate`; MC: sampled;
+        ``inf``/0 when it cannot occur);
         ``mean_damage`` (sample mean of the damage index), ``method, n_calls, n_iter,
         converged`` (every mode's solver, and for IS the FORM centre), ``cov, scatter_cov``
         (relative std of D(t) from passage-to-passage scatter), ``n_outside_box``
-        (penetrations outside the stress table's box, clamped: FORM/SORM at the fatigue
+        (penetrations outside the stress table's box, where ln E[D_p] continues
+        linearly: FORM/SORM at the fatigue
         design point, IS/MC over the samples of that row) and, FORM/SORM/IS,
         ``x_<variable>`` (fatigue design point). ``attrs``: ``life_years`` (the **fatigue**
         life, from ``beta_fatigue``; None: beyond the service life),

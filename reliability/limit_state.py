@@ -432,7 +432,7 @@ class LifeLimitState:
 
     def outside_box(self, x: np.ndarray) -> np.ndarray:
         """Per block, how many of the samples x (n, d) have a penetration outside the stress
-        table's box during that block (clamped there) -> (n_blocks,) int."""
+        table's box during that block (extrapolated there) -> (n_blocks,) int."""
         import torch
 
         lo = self.loads

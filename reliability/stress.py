@@ -76,9 +76,10 @@ class PerTruckTable:
         """Interpolate at penetrations ``pen_um`` (n, k) for the first k blocks (numpy or torch).
 
         Returns ``(d, n_cycles, n_outside)``: (n, n_blocks) arrays and the number of
-        entries outside the grid. Outside the grid ``ln d`` and N_c continue linearly with
-        the end slope (C1; clamping them stalled FORM on the flat part); such entries are
-        counted so that the caller reports them.
+        entries outside the grid. Outside the grid ``ln d`` continues linearly with the end
+        slope (C1; clamping it stalled FORM on the flat part) and N_c is held at its end
+        value (a linear continuation can turn negative); such entries are counted so that
+        the caller reports them.
         """
         g = self.pen_grid_um
         nb = pen_um.shape[-1]
@@ -110,7 +111,10 @@ class PerTruckTable:
             r = np.broadcast_to(np.arange(nb), k.shape)
             ld, ncs = self._splines(np)
         log_d = _hermite_eval(ld, r, k, pos - k)
-        ncy = _hermite_eval(ncs, r, k, pos - k) if cycles else None
+        ncy = None
+        if cycles:  # N_c is held at the grid's ends (a linear continuation can turn negative)
+            pc = pos.clamp(0, g.size - 1) if is_t else np.clip(pos, 0, g.size - 1)
+            ncy = _hermite_eval(ncs, r, k, pc - k)
         return (torch.exp(log_d) if is_t else np.exp(log_d)), ncy, out
 
     def _splines(self, xp):

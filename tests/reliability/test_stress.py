@@ -88,7 +88,7 @@ def test_surrogate_table_is_the_mix_lane_speed_average():
     assert n_out == 0
 
 
-def test_penetration_outside_the_box_is_clamped_and_counted():
+def test_penetration_outside_the_box_is_extrapolated_and_counted():
     sc = scenario()
     src = SurrogateStress(AnalyticSurrogate(pen_high=1000.0), sc.traffic, penetration_nodes=5)
     loads = block_loads(sc, src)
@@ -105,6 +105,10 @@ def test_penetration_outside_the_box_is_clamped_and_counted():
     g = loads.table.pen_grid_um
     slope = (loads.table.log_d[0, -1] - loads.table.log_d[0, -2]) / (g[-1] - g[-2])
     assert_allclose(np.log(d[0, 0]), np.log(edge) + slope * 4000.0, rtol=1e-12)
+    # N_c is held at the grid's end values (a linear continuation may turn negative)
+    _, nc, _ = loads.table.evaluate(pen)
+    assert_allclose(nc[0, 0], loads.table.n_cycles[0, -1], rtol=1e-12)
+    assert_allclose(nc[1, 0], loads.table.n_cycles[0, 0], rtol=1e-12)
 
 
 def test_lognormal_source_damage_per_truck():
