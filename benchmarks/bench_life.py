@@ -2,7 +2,7 @@
 
 Setup (not timed): a small StressSurrogate trained on a 48-point x 4-replicate DOE of
 the quick preset; the scenario is quick.toml with a 100-year life in yearly blocks, the
-default random variables (critical damage, S-N constant, stress model error, corrosion A
+random variables of quick.toml (critical damage, S-N constant, stress model error, corrosion A
 and B) and the surrogate stress source. Timed: ``life_curve`` (schedule, stress table,
 FORM on the fatigue mode and on the plate-consumption mode of every block, all blocks in
 lock step from the origin, and importance sampling at the life), median of ``--repeats``
@@ -33,7 +33,11 @@ def _scenario():
 
     d = tomllib.loads(resources.files("experiments").joinpath("configs/quick.toml").read_text())
     d["deterioration"].update(service_life_years=100.0, block_years=1.0)
-    d["reliability"] = {"stress": {"source": "surrogate"}, "importance_at_life": True}
+    d["reliability"] = {
+        "stress": {"source": "surrogate"},
+        "importance_at_life": True,
+        "random": d["reliability"].get("random", {}),  # quick.toml's: B truncated at 1
+    }
     return scenario_from_mapping(d)
 
 

@@ -106,11 +106,40 @@ class MarginalMap:
         self.dist = dist
         _, self.loc, self.scale = _params(dist)
         self.maps = _closed_form_maps(dist)
+        self.parent = None
+        trunc = getattr(dist, "_truncation", None)  # set by reliability.variables.truncated
+        if trunc is not None:
+            parent = MarginalMap(trunc[0])
+            if parent.maps is not None:
+                # through the parent's closed form: z_p = Phi^-1(F_p(low) + Phi(z) mass)
+                # (upper half through the survival side), no generic scipy ppf/isf
+                self.parent = parent
+                self.low, self.high = trunc[1], trunc[2]
+                with np.errstate(divide="ignore"):
+                    self.z_lo, self.z_hi = (float(parent.to_z(v)) for v in trunc[1:])
+                self.mass = float(special.ndtr(self.z_hi) - special.ndtr(self.z_lo))
+
+    def _trunc_to_z(self, x: np.ndarray) -> np.ndarray:
+        zp = self.parent.to_z(x)
+        q = (special.ndtr(zp) - special.ndtr(self.z_lo)) / self.mass
+        q_up = (special.ndtr(-zp) - special.ndtr(-self.z_hi)) / self.mass
+        return np.where(q < 0.5, special.ndtri(q), -special.ndtri(q_up))
+
+    def _trunc_to_x(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        lo = special.ndtr(self.z_lo) + special.ndtr(np.minimum(z, 0.0)) * self.mass
+        up = special.ndtr(-self.z_hi) + special.ndtr(-np.maximum(z, 0.0)) * self.mass
+        zp = np.where(z <= 0.0, special.ndtri(lo), -special.ndtri(up))
+        x, dxdzp = self.parent.to_x(zp)
+        x = np.clip(x, self.low, self.high)
+        # dx/dz = phi(z) mass / f_p(x) with f_p(x) = phi(z_p) / (dx/dz_p)
+        return x, dxdzp * self.mass * np.exp(-0.5 * (z * z - zp * zp))
 
     def to_z(self, x: np.ndarray) -> np.ndarray:
         """z = Phi^-1(F(x)); non-finite outside the support."""
         x = np.asarray(x, dtype=float)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            if self.parent is not None:
+                return self._trunc_to_z(x)
             if self.maps is not None:
                 return self.maps[0]((x - self.loc) / self.scale)
             cdf, sf = self.dist.cdf(x), self.dist.sf(x)
@@ -121,6 +150,8 @@ class MarginalMap:
         z = np.asarray(z, dtype=float)
         log_phi = -0.5 * z * z - _LOG_SQRT_2PI
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            if self.parent is not None:
+                return self._trunc_to_x(z)
             if self.maps is not None:
                 y = self.maps[1](z)
                 return self.loc + self.scale * y, self.scale * np.exp(log_phi - self.maps[2](y))

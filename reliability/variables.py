@@ -208,7 +208,9 @@ def truncated(dist: rv_continuous_frozen, low: float, high: float) -> rv_continu
         {"_pdf": _pdf, "_logpdf": _logpdf, "_cdf": _cdf, "_sf": _sf, "_ppf": _ppf,
          "_isf": _isf, "_stats": _stats},
     )  # fmt: skip
-    return cls(a=lo_s, b=hi_s, name=name)()
+    frozen = cls(a=lo_s, b=hi_s, name=name)()
+    frozen._truncation = (dist, low, high)  # lets MarginalMap use the parent's closed form
+    return frozen
 
 
 def check_distribution(name: str, dist: Any) -> rv_continuous_frozen:

@@ -228,3 +228,28 @@ def test_generic_and_truncated_marginals(dist):
     assert_allclose(joint.to_u(x), u, atol=1e-9)
     lo, hi = dist.support()
     assert np.all((x >= lo) & (x <= hi))
+
+
+def test_truncated_lognormal_map_through_the_parent_closed_form():
+    # x = F_p^-1(F_p(low) + Phi(z) mass) evaluated on the survival side above the median:
+    # exact where the generic path cancels (z = 7 with the upper bound at infinity)
+    from scipy import special, stats
+
+    from reliability.transform import MarginalMap
+    from reliability.variables import lognormal, truncated
+
+    parent = lognormal(1.0, 0.3)
+    tr = truncated(parent, 0.5, np.inf)
+    m = MarginalMap(tr)
+    assert m.parent is not None
+    z = np.linspace(-7.0, 7.0, 15)
+    x, dxdz = m.to_x(z)
+    mass = parent.sf(0.5)
+    sf_ref = stats.norm.sf(z) * mass  # P(X > x) = Phi(-z) mass above the lower bound
+    np.testing.assert_allclose(parent.sf(x), sf_ref, rtol=1e-9)
+    np.testing.assert_allclose(dxdz, stats.norm.pdf(z) * mass / parent.pdf(x), rtol=1e-9)
+    np.testing.assert_allclose(m.to_z(x[:12]), z[:12], atol=1e-8)
+    both = MarginalMap(truncated(lognormal(0.593, 0.40), 0.0, 1.0))
+    xb, _ = both.to_x(z)
+    np.testing.assert_allclose(xb, both.dist.ppf(special.ndtr(z)), rtol=1e-12)
+    assert xb.max() <= 1.0
