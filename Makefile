@@ -50,6 +50,8 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_crossing.py
 	$(BIN)/python benchmarks/bench_opensees.py
 	$(BIN)/python benchmarks/bench_doe.py
+	$(BIN)/python benchmarks/bench_life.py --model results/bench/life_model.pt
+	$(BIN)/python benchmarks/bench_form.py --model results/bench/life_model.pt
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

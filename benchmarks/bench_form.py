@@ -54,6 +54,7 @@ def make_problem(model_path: str | None):
     else:
         model = bench_life._model(sc)
         if model_path:
+            Path(model_path).parent.mkdir(parents=True, exist_ok=True)
             model.save(model_path)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -101,10 +102,19 @@ def _openturns(tls, joint, repeats):
         return {"openturns": "not installed"}
     marg = []
     for name, d in zip(joint.names, joint.marginals, strict=True):
-        if d.dist.name != "lognorm" or d.kwds.get("loc", 0.0) != 0.0:
-            return {"openturns": f"{name}: only untruncated lognormal marginals are mapped"}
-        s, scale = d.kwds.get("s", d.args[0] if d.args else None), d.kwds.get("scale", 1.0)
-        marg.append(ot.LogNormal(math.log(scale), s, 0.0))
+        trunc = getattr(d, "_truncation", None)  # reliability.variables.truncated
+        parent = trunc[0] if trunc is not None else d
+        if parent.dist.name != "lognorm" or parent.kwds.get("loc", 0.0) != 0.0:
+            return {"openturns": f"{name}: only (truncated) lognormal marginals are mapped"}
+        s = parent.kwds.get("s", parent.args[0] if parent.args else None)
+        m = ot.LogNormal(math.log(parent.kwds.get("scale", 1.0)), s, 0.0)
+        if trunc is not None:  # the same truncation: OpenTURNS' TruncatedDistribution
+            lo, hi = max(trunc[1], 0.0), trunc[2]
+            if math.isinf(hi):
+                m = ot.TruncatedDistribution(m, lo, ot.TruncatedDistribution.LOWER)
+            else:
+                m = ot.TruncatedDistribution(m, lo, hi)
+        marg.append(m)
     dim = joint.dim
     r0 = ot.CorrelationMatrix(dim)
     for i in range(dim):

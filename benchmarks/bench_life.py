@@ -76,6 +76,7 @@ def main() -> None:
     else:
         model = _model(sc)
         if args.model:
+            Path(args.model).parent.mkdir(parents=True, exist_ok=True)
             model.save(args.model)
     life_curve(sc, model)  # warm-up: imports, torch, bridge cache
     times, curve = [], None
