@@ -8,7 +8,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ReliabilityResult"]
+from physics.errors import InputError
+
+__all__ = ["ReliabilityResult", "design_point_u"]
 
 
 def _json_safe(value: Any) -> Any:
@@ -23,6 +25,25 @@ def _json_safe(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
+
+
+def design_point_u(result: Any, dim: int, what: str) -> np.ndarray:
+    """The design point u (dim,) of ``result`` (a FORM result given to SORM or IS).
+
+    Raises
+    ------
+    InputError
+        The result has no finite design point of dimension ``dim`` (e.g. a Monte Carlo
+        result that saw no failure).
+    """
+    u = getattr(result, "design_point_u", None)
+    u = None if u is None else np.asarray(u, dtype=float)
+    if u is None or u.shape != (dim,) or not np.all(np.isfinite(u)):
+        raise InputError(
+            f"{what} needs a FORM result with a finite design point of {dim} coordinates, "
+            f"got design_point_u={None if u is None else u.tolist()}"
+        )
+    return u
 
 
 @dataclass(frozen=True, eq=False)

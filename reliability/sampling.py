@@ -36,7 +36,7 @@ from physics.errors import ConvergenceWarning, InputError
 from .evaluation import GradientMode, LimitStateEvaluator
 from .form import form, importance_factors
 from .joint import JointDistribution
-from .result import ReliabilityResult
+from .result import ReliabilityResult, design_point_u
 
 __all__ = ["monte_carlo", "importance_sampling"]
 
@@ -184,7 +184,7 @@ def importance_sampling(
         n_form = form_result.n_calls
     elif form_options:
         raise InputError(f"form options {sorted(form_options)} given with a form_result")
-    centre = np.asarray(form_result.design_point_u, dtype=float)
+    centre = design_point_u(form_result, joint.dim, "importance sampling")
     ev = LimitStateEvaluator(limit_state, joint, gradient="fd")
     half_b2 = 0.5 * float(centre @ centre)
     n = k = n_batches = 0

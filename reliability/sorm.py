@@ -43,7 +43,7 @@ from physics.errors import InputError
 from .evaluation import GradientMode, LimitStateEvaluator
 from .form import form
 from .joint import JointDistribution
-from .result import ReliabilityResult
+from .result import ReliabilityResult, design_point_u
 
 __all__ = ["sorm", "rotation_to_alpha", "sorm_probabilities"]
 
@@ -64,7 +64,11 @@ def _prod_pow(z: np.ndarray) -> complex | float:
 
 
 def sorm_probabilities(beta: float, kappa: np.ndarray) -> dict[str, float | None]:
-    """Breitung, Hohenbichler-Rackwitz and Tvedt P_f for curvatures ``kappa`` (None: undefined)."""
+    """Breitung, Hohenbichler-Rackwitz and Tvedt P_f for curvatures ``kappa``.
+
+    None where a formula is undefined (``1 + c kappa_i <= 0``) or gives no probability
+    (outside [0, 1], as it does just inside ``1 + beta kappa = 0``).
+    """
     kappa = np.asarray(kappa, dtype=float)
     p1 = float(stats.norm.cdf(-beta))
     phi = float(stats.norm.pdf(beta))
@@ -89,7 +93,8 @@ def sorm_probabilities(beta: float, kappa: np.ndarray) -> dict[str, float | None
         out["tvedt"] = a1 + a2 + a3
     else:
         out["tvedt"] = None
-    return out
+    # near 1 + beta kappa = 0 the formulas blow up (P_f of hundreds): no probability
+    return {k: v if v is not None and 0.0 <= v <= 1.0 else None for k, v in out.items()}
 
 
 def sorm(
@@ -141,7 +146,7 @@ def sorm(
     step = hessian_step if hessian_step is not None else (1e-4 if ev.autograd else 1e-3)
     if not (math.isfinite(step) and 0 < step < 1):
         raise InputError(f"hessian_step must be in (0, 1), got {hessian_step=}")
-    u = np.asarray(form_result.design_point_u, dtype=float)
+    u = design_point_u(form_result, joint.dim, "sorm")
     g, grad = ev.value_and_grad(u)
     gn = float(np.linalg.norm(grad))
     alpha = -grad / gn

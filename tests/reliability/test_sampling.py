@@ -110,3 +110,12 @@ def test_non_finite_values_raise_inside_sampling(method):
     kw = {"form_result": form} if method is rel.importance_sampling else {}
     with pytest.raises(InputError, match="non-finite value"):
         method(g, case.joint, rng=0, **kw)
+
+
+def test_importance_sampling_needs_a_design_point():
+    # a Monte Carlo result that saw no failure has no design point to centre on
+    case = MinerLognormal(1e7)
+    with pytest.warns(ConvergenceWarning):
+        mc = rel.monte_carlo(lambda x: np.ones(len(x)), case.joint, rng=1, max_samples=100, batch=50)
+    with pytest.raises(InputError, match="design point"):
+        rel.importance_sampling(case, case.joint, form_result=mc)

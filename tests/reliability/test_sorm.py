@@ -125,3 +125,25 @@ def test_autograd_hessian_is_cheaper():
     assert res_ad.n_calls < res_fd.n_calls
     assert res_ad.pf == pytest.approx(res_fd.pf, rel=1e-6)
     assert torch.is_tensor(tg.fn(torch.zeros(1, 2)))
+
+
+def test_a_formula_outside_zero_one_is_undefined_not_a_nan_beta():
+    # g = 3 - x2 - x1^2/6: kappa = -1/3 = -1/beta, where Breitung's (1 + beta k)^-1/2 blows
+    # up (finite differences put 1 + beta k at ~1e-10 and P_f at ~650); HR and Tvedt are
+    # undefined there. A P_f outside [0, 1] is no probability: same error as no formula.
+    probs = sorm_probabilities(3.0, np.array([-1.0 / 3.0 + 1e-11]))
+    assert probs["breitung"] is None and probs["tvedt"] is None
+    with pytest.raises(InputError, match="no SORM formula"):
+        rel.sorm(lambda x: 3.0 - x[:, 1] - x[:, 0] ** 2 / 6.0, std_normal_2d())
+    # a milder concave surface keeps a finite beta and a probability
+    res = rel.sorm(lambda x: 3.0 - x[:, 1] - x[:, 0] ** 2 / 8.0, std_normal_2d())
+    assert 0.0 < res.pf < 1.0 and math.isfinite(res.beta)
+
+
+def test_a_result_without_a_design_point_is_bad_input():
+    # e.g. a Monte Carlo result that saw no failure (design_point_u None)
+    j = std_normal_2d()
+    with pytest.warns(Warning):
+        mc = rel.monte_carlo(lambda x: np.ones(len(x)), j, rng=1, max_samples=100, batch=50)
+    with pytest.raises(InputError, match="design point"):
+        rel.sorm(parabola, j, form_result=mc)
