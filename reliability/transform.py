@@ -93,6 +93,18 @@ def _closed_form_maps(dist: rv_continuous_frozen):
     return None
 
 
+def _between(z1, z2):
+    """Phi(z2) - Phi(z1) (z1 <= z2), through the survival side when both are above 0,
+    so that a probability between two points of the upper tail keeps its digits."""
+    z1, z2 = np.asarray(z1, dtype=float), np.asarray(z2, dtype=float)
+    upper = np.minimum(z1, z2) > 0.0
+    return np.where(
+        upper,
+        special.ndtr(-z1) - special.ndtr(-z2),
+        special.ndtr(z2) - special.ndtr(z1),
+    )
+
+
 class MarginalMap:
     """Precomputed maps between one marginal and a standard normal (see module docstring).
 
@@ -117,18 +129,29 @@ class MarginalMap:
                 self.low, self.high = trunc[1], trunc[2]
                 with np.errstate(divide="ignore"):
                     self.z_lo, self.z_hi = (float(parent.to_z(v)) for v in trunc[1:])
-                self.mass = float(special.ndtr(self.z_hi) - special.ndtr(self.z_lo))
+                self.mass = float(_between(self.z_lo, self.z_hi))
 
     def _trunc_to_z(self, x: np.ndarray) -> np.ndarray:
         zp = self.parent.to_z(x)
-        q = (special.ndtr(zp) - special.ndtr(self.z_lo)) / self.mass
-        q_up = (special.ndtr(-zp) - special.ndtr(-self.z_hi)) / self.mass
+        q = _between(self.z_lo, zp) / self.mass  # P(X <= x), each side in its small tail
+        q_up = _between(zp, self.z_hi) / self.mass
         return np.where(q < 0.5, special.ndtri(q), -special.ndtri(q_up))
 
     def _trunc_to_x(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        lo = special.ndtr(self.z_lo) + special.ndtr(np.minimum(z, 0.0)) * self.mass
-        up = special.ndtr(-self.z_hi) + special.ndtr(-np.maximum(z, 0.0)) * self.mass
-        zp = np.where(z <= 0.0, special.ndtri(lo), -special.ndtri(up))
+        # z <= 0: P_p(low < X <= x) = Phi(z) mass, from the bound's own small tail: F_p(low)
+        # + . where F_p(low) < 1/2, else through the survival side, S_p(low) - . (adding
+        # Phi(z) mass to F_p(low) ~ 1 would round it away); z > 0 mirrors it at the top
+        q_lo = special.ndtr(np.minimum(z, 0.0)) * self.mass
+        q_hi = special.ndtr(-np.maximum(z, 0.0)) * self.mass
+        if self.z_lo <= 0.0:
+            zp_lo = special.ndtri(special.ndtr(self.z_lo) + q_lo)
+        else:
+            zp_lo = -special.ndtri(special.ndtr(-self.z_lo) - q_lo)
+        if self.z_hi >= 0.0:
+            zp_hi = -special.ndtri(special.ndtr(-self.z_hi) + q_hi)
+        else:
+            zp_hi = special.ndtri(special.ndtr(self.z_hi) - q_hi)
+        zp = np.where(z <= 0.0, zp_lo, zp_hi)
         x, dxdzp = self.parent.to_x(zp)
         x = np.clip(x, self.low, self.high)
         # dx/dz = phi(z) mass / f_p(x) with f_p(x) = phi(z_p) / (dx/dz_p)

@@ -253,3 +253,41 @@ def test_truncated_lognormal_map_through_the_parent_closed_form():
     xb, _ = both.to_x(z)
     np.testing.assert_allclose(xb, both.dist.ppf(special.ndtr(z)), rtol=1e-12)
     assert xb.max() <= 1.0
+
+
+@pytest.mark.parametrize(("low", "high"), [(3.0, 4.0), (2.5, np.inf), (0.0, 0.6), (0.2, 0.5)])
+def test_truncation_in_the_parents_far_tail_keeps_its_digits(low, high):
+    # LN(1, 0.3) cut to [3, 4] (F_p(3) = 1 - 5e-5), to [2.5, inf) (F_p = 1 - 2e-3), to
+    # [0, 0.6] or [0.2, 0.5] (F_p(0.6) = 0.05): the lower side of the first two and the
+    # upper side of the last two must go through the parent's small tail, not through
+    # F_p(low) + Phi(z) mass, where Phi(z) mass is below the rounding of F_p(low) ~ 1.
+    # Reference: the probability between the bound and x by quadrature of the parent's
+    # pdf (no cancellation), to 1e-12.
+    from scipy import integrate
+
+    from reliability.transform import MarginalMap
+    from reliability.variables import lognormal, truncated
+
+    parent = lognormal(1.0, 0.3)
+    m = MarginalMap(truncated(parent, low, high))
+    z = np.linspace(-7.0, 7.0, 29)
+    x, dxdz = m.to_x(z)
+
+    def mass_between(a, b):
+        return integrate.quad(parent.pdf, a, b, epsabs=0.0, epsrel=1e-13, limit=200)[0]
+
+    mass = mass_between(low, high)
+    tail = [
+        mass_between(low, xi) if zi < 0 else mass_between(xi, high)
+        for xi, zi in zip(x, z, strict=True)
+    ]
+    # tolerance: 1e-8, plus what a double x can resolve near a bound (x rounded by
+    # eps x moves the probability by eps x f(x), ~1e-3 of it at |z| = 7 here)
+    resolution = 2.0 * np.finfo(float).eps * x * parent.pdf(x) / mass
+    err = np.abs(np.array(tail) / mass - special.ndtr(-np.abs(z)))
+    assert np.all(err <= 1e-8 * special.ndtr(-np.abs(z)) + resolution), err
+    assert_allclose(dxdz, stats.norm.pdf(z) * mass / parent.pdf(x), rtol=1e-8)
+    assert np.all((x >= low) & (x <= high))
+    # back to z: exact while x is not pinned at a bound by its own rounding (|z| <= 5)
+    inner = np.abs(z) <= 5.0
+    assert_allclose(m.to_z(x[inner]), z[inner], atol=1e-6)
