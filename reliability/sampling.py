@@ -11,7 +11,10 @@ estimate's coefficient of variation falls to ``target_cov`` (after at least
   exp(-u . u* + |u*|^2 / 2)``, ``pf = mean(1[g <= 0] w)`` and its c.o.v. from the sample
   variance of ``1[g <= 0] w``. One design point only: where the failure domain has
   several (a series system), the parts far from u* are undersampled and the estimate
-  is biased low with a c.o.v. that does not show it; use Monte Carlo there.
+  is biased low with a c.o.v. that does not show it; use Monte Carlo there. When the
+  origin has failed (FORM beta < 0, P_f > 1/2) the same density estimates the small
+  probability of the safe set instead, ``pf = 1 - mean(1[g > 0] w)``: sampling failures
+  there would miss the failure mass around the origin, which the weights make rare.
 
 A non-finite g raises InputError (see :mod:`reliability.evaluation`).
 
@@ -173,7 +176,9 @@ def importance_sampling(
     -------
     ReliabilityResult
         ``method`` "importance_sampling", the FORM design point and importance factors;
-        ``extra``: ``n_samples``, ``n_failures``, ``std_error``, ``beta_form``.
+        ``extra``: ``n_samples``, ``n_failures``, ``std_error``, ``beta_form``,
+        ``complement`` (True when the safe set was sampled, FORM beta < 0; the stopping
+        c.o.v. is then that of 1 - P_f, and ``cov`` the smaller one of P_f).
     """
     t0 = time.perf_counter()
     target_cov, max_samples, batch = _check_sampling(target_cov, max_samples, batch)
@@ -185,31 +190,36 @@ def importance_sampling(
     elif form_options:
         raise InputError(f"form options {sorted(form_options)} given with a form_result")
     centre = design_point_u(form_result, joint.dim, "importance sampling")
+    complement = bool(form_result.beta < 0.0)  # origin failed: estimate the safe set
     ev = LimitStateEvaluator(limit_state, joint, gradient="fd")
     half_b2 = 0.5 * float(centre @ centre)
     n = k = n_batches = 0
     s1 = s2 = 0.0
-    cov = None
+    cov = None  # of the estimated (small) probability: P_f, or 1 - P_f with complement
     while n < max_samples:
         m = min(batch, max_samples - n)
         u = centre + rng.standard_normal((m, joint.dim))
-        fail = ev.value(u) <= 0.0
-        w = np.exp(half_b2 - u[fail] @ centre)
+        hit = (ev.value(u) > 0.0) if complement else (ev.value(u) <= 0.0)
+        w = np.exp(half_b2 - u[hit] @ centre)
         n += m
         n_batches += 1
-        k += int(fail.sum())
+        k += int(hit.sum())
         s1 += float(w.sum())
         s2 += float(w @ w)
-        pf = s1 / n
-        if k >= 2 and pf > 0.0:
-            var = max(s2 / n - pf * pf, 0.0) / (n - 1)
-            cov = math.sqrt(var) / pf
+        p = s1 / n
+        if k >= 2 and p > 0.0:
+            var = max(s2 / n - p * p, 0.0) / (n - 1)
+            cov = math.sqrt(var) / p
         if k >= MIN_FAILURES and cov is not None and cov <= target_cov:
             break
-    pf = s1 / n
+    p = s1 / n
     converged = cov is not None and k >= MIN_FAILURES and cov <= target_cov
     if not converged:
         _warn_unconverged("importance_sampling", n, cov, target_cov)
+    std_error = None if cov is None else cov * p
+    pf = min(max(1.0 - p, 0.0), 1.0) if complement else p
+    if complement:
+        cov = None if std_error is None or pf == 0.0 else std_error / pf
     return ReliabilityResult(
         beta=_beta(pf),
         pf=pf,
@@ -224,8 +234,9 @@ def importance_sampling(
         wall_time_s=time.perf_counter() - t0,
         extra={
             "n_samples": n,
-            "n_failures": k,
-            "std_error": None if cov is None else cov * pf,
+            "n_failures": n - k if complement else k,
+            "std_error": std_error,
             "beta_form": form_result.beta,
+            "complement": complement,
         },
     )

@@ -5,6 +5,7 @@ import warnings
 
 import numpy as np
 import pytest
+from scipy import stats
 
 import reliability as rel
 from physics.errors import ConvergenceWarning, InputError
@@ -119,3 +120,25 @@ def test_importance_sampling_needs_a_design_point():
         mc = rel.monte_carlo(lambda x: np.ones(len(x)), case.joint, rng=1, max_samples=100, batch=50)
     with pytest.raises(InputError, match="design point"):
         rel.importance_sampling(case, case.joint, form_result=mc)
+
+
+@pytest.mark.parametrize("beta", [-3.0, -1.0])
+def test_importance_sampling_with_the_origin_failed_samples_the_safe_set(beta):
+    # g = beta - u1 (origin failed, beta < 0): P_f = Phi(-beta) near 1. Sampling failures
+    # around u* weights them by exp(-|u*|^2/2)-ish, so the failure mass near the origin is
+    # missed (was pf 0.966 "converged" for beta -3, exact 0.99865); the safe set's small
+    # probability Phi(beta) is what IS at u* estimates well.
+    j = rel.JointDistribution({"x1": rel.normal(0.0, 1.0), "x2": rel.normal(0.0, 1.0)})
+
+    def g(x):
+        return beta - x[:, 0] + 0.0 * x[:, 1]
+
+    form = rel.form(g, j)
+    res = rel.importance_sampling(g, j, form_result=form, rng=4, target_cov=0.02)
+    q_exact = stats.norm.cdf(beta)  # the safe set
+    se = res.extra["std_error"]
+    assert res.converged and res.extra["complement"]
+    assert abs(res.pf - (1.0 - q_exact)) <= 3.0 * se
+    assert se <= 0.021 * q_exact  # the c.o.v. target applies to the small probability
+    assert res.beta == pytest.approx(beta, abs=0.05)
+    assert res.cov == pytest.approx(se / res.pf)
