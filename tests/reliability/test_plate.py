@@ -78,3 +78,32 @@ def test_life_curve_uses_it_and_rural_truncated_b_is_cheap():
     np.testing.assert_allclose(df["pf_corrosion"], [r.pf for r in ref], rtol=1e-12)
     assert df["converged"].all()
     assert np.all(np.diff(df["beta_corrosion"]) < 0) and (df["beta_corrosion"] > 8).all()
+
+
+def test_truncated_b_positive_correlation_against_an_independent_sampler():
+    # urban carbon steel: rho(A, B) = +0.68 (equivalent normal 0.70), B truncated at 1.
+    # Samples drawn without reliability's marginal maps: the Gaussian copula by hand and
+    # scipy's generic ppf of each marginal (the truncated one through its own _ppf), so a
+    # wrong sign of r or a wrong truncated map in the quadrature shows (flipping r moves
+    # P_c at 50 years from 0.023 to ~0.002, 100 standard errors here).
+    ls, joint = _setup(env="urban", b_max=1.0)
+    names = list(joint.names)
+    ia, ib = names.index("corrosion_a"), names.index("corrosion_b")
+    r0 = float(joint.normal_correlation[ia, ib])
+    assert r0 > 0.6
+    rng = np.random.default_rng(11)
+    n = 1_000_000
+    za = rng.standard_normal(n)
+    zb = r0 * za + math.sqrt(1.0 - r0 * r0) * rng.standard_normal(n)
+    a = joint.marginals[ia].ppf(special.ndtr(za))
+    b = joint.marginals[ib].ppf(special.ndtr(zb))
+    assert b.max() <= 1.0
+    assert np.corrcoef(a, b)[0, 1] == pytest.approx(0.68, abs=0.005)  # the Nataf r0
+    allow = ls.plate_allowance_um()
+    years = np.array([30.0, 50.0])
+    for t, res in zip(ls.loads.exposure_years(years), plate_consumption(ls, joint, years),
+                      strict=True):  # fmt: skip
+        p_mc = float(np.mean(a * t**b >= allow))
+        se = math.sqrt(p_mc * (1 - p_mc) / n)
+        assert p_mc > 2e-3
+        assert abs(res.pf - p_mc) <= 3 * se, (t, res.pf, p_mc, se)
