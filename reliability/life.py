@@ -12,8 +12,8 @@ of :mod:`reliability.limit_state` is solved at the block's end:
 
 Two failure modes are solved separately: fatigue (``beta_fatigue``) and the plate
 reaching the minimum thickness (``beta_corrosion``: section loss, a strength criterion,
-not fatigue; exact by quadrature over B, :mod:`reliability.plate`, for every method but
-``mc``); ``beta`` is their series system (``pf_f + pf_c`` for FORM/SORM/IS, sampled
+not fatigue; exact by quadrature over B, :mod:`reliability.plate`, for every method);
+``beta`` is their series system (``pf_f + pf_c`` for FORM/SORM/IS, sampled
 for MC). The fatigue life is the first block end where ``beta_fatigue`` falls below the target
 (default 3.5 [ours]; fatigue targets in the literature span about 1.5–3.8 by
 inspectability and consequence, JCSS Probabilistic Model Code and Eurocode 0
@@ -301,6 +301,12 @@ def _mc_frame(ls, joint, cfg, blocks, years, mean_d, scatter):
     import pandas as pd
 
     pf, cov, n, n_out = _mc_blocks(ls, joint, cfg, blocks)
+    if ls.has_corrosion_mode:
+        # the plate mode exactly (a sampled estimate of it rests on a handful of failures
+        # when the system's c.o.v. is met); the system stays sampled
+        exact = plate_consumption(ls, joint, ls.loads.t_end[list(blocks)])
+        if exact is not None:
+            pf["corrosion"] = np.array([r.pf for r in exact])
     return pd.DataFrame(
         {
             "year": years,
@@ -394,7 +400,7 @@ def life_curve(
         One row per block end. Columns: ``year``; ``beta, pf`` of the **series system**
         (fatigue or plate reaching the minimum thickness); ``beta_fatigue, pf_fatigue`` of
         the fatigue mode (by ``method``); ``beta_corrosion, pf_corrosion`` of the
-        section-loss mode (exact quadrature, :mod:`reliability.plate`; MC: sampled;
+        section-loss mode (exact quadrature, :mod:`reliability.plate`, for every method;
         ``inf``/0 when it cannot occur);
         ``mean_damage`` (sample mean of the damage index), ``method, n_calls, n_iter,
         converged`` (every mode's solver, and for IS the FORM centre), ``cov, scatter_cov``

@@ -109,7 +109,8 @@ class RandomInputs:
             if self.corrosion_b_max is not None:
                 if float(b.cdf(self.corrosion_b_max)) <= 1e-9:
                     raise InputError(
-                        f"corrosion_b_max={self.corrosion_b_max} leaves no probability of B "
+                        f"[reliability.random] corrosion_b_max={self.corrosion_b_max} leaves no "
+                        "probability of B "
                         f"(mean {p['b']}, cov {p['cov_b']})"
                     )
                 b = truncated(b, 0.0, self.corrosion_b_max)

@@ -107,3 +107,17 @@ def test_truncated_b_positive_correlation_against_an_independent_sampler():
         se = math.sqrt(p_mc * (1 - p_mc) / n)
         assert p_mc > 2e-3
         assert abs(res.pf - p_mc) <= 3 * se, (t, res.pf, p_mc, se)
+
+
+def test_monte_carlo_curve_takes_the_plate_mode_from_the_quadrature():
+    sc = scenario(
+        det_corrosion={"steel": "carbon", "environment": "marine"},
+        det_service_life_years=30.0,
+        det_block_years=5.0,
+        reliability={"stress": LOGNORMAL, "random": {"corrosion": True}, "max_samples": 20_000},
+    )
+    df = life_curve(sc, method="mc")
+    ls = life_limit_state(sc)
+    ref = plate_consumption(ls, ls.joint(), df["year"].to_numpy())
+    np.testing.assert_allclose(df["pf_corrosion"], [r.pf for r in ref], rtol=1e-12)
+    assert (df["pf"] >= df["pf_fatigue"]).all()  # the system stays sampled, over both modes
