@@ -85,7 +85,9 @@ def test_series_system_is_the_minimum_of_the_two_modes(mc_curve):
     first_c = np.minimum.accumulate(gc, axis=1) <= 0
     system = first_f | first_c
     assert_allclose(df["pf_fatigue"], first_f.mean(axis=0), rtol=0, atol=0)
-    assert_allclose(df["pf_corrosion"], first_c.mean(axis=0), rtol=0, atol=0)
+    # the plate mode's column is the exact quadrature, within 3 SE of these samples
+    p_c, n = first_c.mean(axis=0), first_c.shape[0]
+    assert np.all(np.abs(df["pf_corrosion"] - p_c) <= 3 * np.sqrt(p_c * (1 - p_c) / n) + 1e-12)
     assert_allclose(df["pf"], system.mean(axis=0), rtol=0, atol=0)
     # the check bites: at the last year some samples fail one mode only, some both
     both = (first_f & first_c)[:, -1].mean()
