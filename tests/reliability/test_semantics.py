@@ -86,8 +86,8 @@ def test_series_system_is_the_minimum_of_the_two_modes(mc_curve):
     system = first_f | first_c
     assert_allclose(df["pf_fatigue"], first_f.mean(axis=0), rtol=0, atol=0)
     # the plate mode's column is the exact quadrature, within 3 SE of these samples
-    p_c, n = first_c.mean(axis=0), first_c.shape[0]
-    assert np.all(np.abs(df["pf_corrosion"] - p_c) <= 3 * np.sqrt(p_c * (1 - p_c) / n) + 1e-12)
+    p_c, n, p = first_c.mean(axis=0), first_c.shape[0], df["pf_corrosion"].to_numpy()
+    assert np.all(np.abs(p - p_c) <= 3 * np.sqrt(p * (1 - p) / n) + 1e-12)  # binomial SE at p
     assert_allclose(df["pf"], system.mean(axis=0), rtol=0, atol=0)
     # the check bites: at the last year some samples fail one mode only, some both
     both = (first_f & first_c)[:, -1].mean()
