@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import argparse
 import logging
 import sys
 
 from .common import emit, scenario
+from .outputs import write_atomic
 
 log = logging.getLogger("bridgelife")
 
-__all__ = ["add_parser", "cmd_doe"]
+__all__ = ["add_parser", "cmd_doe", "action_parser"]
 
 
 #: Options (argparse dest -> default) and the actions they apply to.
@@ -52,6 +54,8 @@ def cmd_doe(args) -> int:
     from physics import InputError
     from surrogate.store import RunStore
 
+    if args.action is None:
+        args.action = "run"
     _check_action_options(args)
     if args.action == "status":
         if not args.store.exists():
@@ -78,13 +82,12 @@ def cmd_doe(args) -> int:
         if not args.store.exists():
             raise InputError(f"run store {str(args.store)!r} does not exist")
         with RunStore(args.store, readonly=True) as st:
-            n = 0
-            if args.parquet is not None:
-                n = st.export_parquet(args.parquet)
-            if args.csv is not None:
-                df = st.to_frame()
-                df.to_csv(args.csv, index=False)
-                n = len(df)
+            df = st.to_frame()
+        if args.parquet is not None:
+            write_atomic(args.parquet, lambda p: df.to_parquet(p, index=False))
+        if args.csv is not None:
+            write_atomic(args.csv, lambda p: df.to_csv(p, index=False))
+        n = len(df)
         emit(
             {
                 "store": str(args.store),
@@ -107,6 +110,7 @@ def _doe_run(args) -> int:
     from surrogate.store import RunStore
     from surrogate.version import physics_model_version
 
+    _check_run_options(args)
     sc = scenario(args)
     doe = DoeConfig.from_scenario(
         sc,
@@ -167,13 +171,25 @@ def _doe_run(args) -> int:
     return 0
 
 
+def _check_run_options(args) -> None:
+    """Refuse bad ``doe run`` counts before anything is read or created (the store included)."""
+    from physics import InputError
+
+    for opt, v, least in (
+        ("--workers", args.workers, 1),
+        ("--n", args.n, 1),
+        ("--replicates", args.replicates, 1),
+        ("--chunk", args.chunk, 1),
+        ("--augment", args.augment, 0),
+    ):
+        if v is not None and int(v) < least:
+            raise InputError(f"{opt} must be >= {least}, got {v}")
+
+
 def _augmented(space, doe, store, design, k: int):
     """K D-optimal new points, given the stored and designed points, with replicates."""
-    from physics import InputError
     from surrogate.augment import augment_design
 
-    if k < 0:
-        raise InputError(f"--augment must be >= 0, got {k}")
     have = store.to_frame()
     return augment_design(
         space,
@@ -192,6 +208,7 @@ def add_parser(sub):
 
     doe = sub.add_parser(
         "doe",
+        add_help=False,
         help="design of experiments: run physics into a resumable store",
         description="Run the physics on a space-filling design over speed, ln phi(n0), "
         "corrosion penetration and vehicle type (with road-phase replicates), in "
@@ -199,12 +216,16 @@ def add_parser(sub):
         "'doe status' summarises a store, 'doe export' writes it to parquet/CSV. "
         "Every option applies to run, except: status takes only --store, --config (then it "
         "says whether the store matches the scenario) and --json; export takes only "
-        "--store, --parquet, --csv and --json. An option an action does not use is refused.",
+        "--store, --parquet, --csv and --json. An option an action does not use is refused. "
+        "'doe ACTION --help' lists the options of one action.",
+    )
+    doe.add_argument(
+        "-h", "--help", action=_ActionHelp, help="show this help (or one action's) and exit"
     )
     doe.add_argument(
         "action",
         nargs="?",
-        default="run",
+        default=None,
         choices=["run", "status", "export"],
         help="run (default), status or export",
     )
@@ -213,6 +234,55 @@ def add_parser(sub):
     _add_store_options(doe)
     doe.set_defaults(func=cmd_doe)
     return doe
+
+
+#: What each action does (the description of its own help).
+_ACTION_HELP = {
+    "run": "Run the physics on a space-filling design over speed, ln phi(n0), corrosion "
+    "penetration and vehicle type (with road-phase replicates) into the run store; an "
+    "interrupted run resumes from the store. 'bridgelife doe' alone is 'doe run'.",
+    "status": "Summarise a run store: its physics model version, the runs by status, claims "
+    "and size; with --config, whether the store matches that scenario.",
+    "export": "Write the successful runs of a run store to a parquet and/or CSV file (written "
+    "atomically: an existing file is replaced only by a complete one).",
+}
+
+#: Options every action takes.
+_COMMON = ("store", "json", "verbose")
+
+
+class _ActionHelp(argparse.Action):
+    """``-h/--help`` of ``doe``: the options of the action given before it, else the whole help.
+
+    argparse has matched the positional action by the time it reaches ``--help``
+    (``doe status --help``); ``doe --help`` leaves it unset (None).
+    """
+
+    def __init__(self, option_strings, dest, help=None):
+        super().__init__(
+            option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, nargs=0, help=help
+        )
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        action = getattr(namespace, "action", None)
+        if action is None:
+            parser.print_help()
+        else:
+            action_parser(parser, action).print_help()
+        parser.exit()
+
+
+def action_parser(doe: argparse.ArgumentParser, action: str) -> argparse.ArgumentParser:
+    """A parser (for its help text) holding only the options ``doe ACTION`` takes."""
+    p = argparse.ArgumentParser(
+        prog=f"{doe.prog} {action}", description=_ACTION_HELP[action], add_help=False
+    )
+    p._add_action(next(a for a in doe._actions if isinstance(a, _ActionHelp)))
+    for a in doe._actions:
+        takes = a.dest in _COMMON or action in _OPTIONS.get(a.dest, (None, ()))[1]
+        if a.option_strings and takes:
+            p._add_action(a)
+    return p
 
 
 def _add_design_options(doe) -> None:

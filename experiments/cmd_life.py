@@ -8,7 +8,7 @@ import math
 from pathlib import Path
 
 from .common import add_common, scenario
-from .outputs import output_path
+from .outputs import output_path, write_atomic
 
 log = logging.getLogger("bridgelife")
 
@@ -84,7 +84,7 @@ def cmd_life(args) -> int:
         raise InputError(f"model file {str(args.model)!r} does not exist")
     curve = life_curve(sc, args.model, method=args.method, config=cfg, progress=True)
     if args.csv:
-        curve.to_csv(args.csv, index=False)
+        write_atomic(args.csv, lambda p: curve.to_csv(p, index=False))
     if args.plot:
         _plot(curve, args.plot)
     a = curve.attrs
@@ -166,5 +166,7 @@ def _plot(curve, path: Path) -> None:
     ax.set_ylabel("reliability index beta")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        write_atomic(path, lambda p: fig.savefig(p, dpi=120))
+    finally:
+        plt.close(fig)
