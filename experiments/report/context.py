@@ -113,6 +113,7 @@ class ReportContext:
     checks: dict | None = None
     model_digest: str = ""
     n_cached_curves: int = 0
+    findings: list = field(default_factory=list)
 
     @property
     def figures(self) -> Path:

@@ -180,6 +180,7 @@ def _meta(sc, summary) -> str:
 
 
 def _summary(ctx, doe_info, model_info, stages, t0) -> dict:
+    from .studies.discussion import design_point_switches
     from .variants import no_corrosion
 
     ref = ctx.life("no corrosion", no_corrosion(ctx.raw))
@@ -220,6 +221,15 @@ def _summary(ctx, doe_info, model_info, stages, t0) -> dict:
             "table": None if ctx.checks["table"] is None else ctx.checks["table"].to_dict("records"),
         },
         "extrapolation": list(ctx.extrapolation_notes),
+        "findings": [
+            {"key": f.key, "verdict": f.verdict,
+             "values": {k: [r.lo, r.hi] for k, r in f.values.items()}}
+            for f in ctx.findings
+        ],
+        "design_point_switches": {
+            r.label: design_point_switches(r.curve) for r in ctx.all_runs()
+            if design_point_switches(r.curve)
+        },
         "stage_times_s": dict(stages.times),
     }
 

@@ -1,7 +1,6 @@
 """``bridgelife report`` end to end on the quick preset: files, references, key relations, reuse."""
 
 import json
-from html.parser import HTMLParser
 from importlib import resources
 from pathlib import Path
 
@@ -9,6 +8,8 @@ import pandas as pd
 import pytest
 
 from experiments.cli import main
+
+from .report_html import ReportPage, html_problems
 
 QUICK = Path(str(resources.files("experiments").joinpath("configs/quick.toml")))
 FIGURES = {
@@ -20,21 +21,6 @@ TABLES = {
     "lives_corrosion.csv", "lives_mechanism.csv", "lives_damage.csv", "form_importance.csv",
     "sobol.csv", "lives.csv", "checks.csv",
 }
-
-
-class _Refs(HTMLParser):
-    def __init__(self):
-        super().__init__()
-        self.img, self.href, self.sections = [], [], []
-
-    def handle_starttag(self, tag, attrs):
-        a = dict(attrs)
-        if tag == "img":
-            self.img.append(a["src"])
-        elif tag == "a" and not a["href"].startswith("#"):
-            self.href.append(a["href"])
-        elif tag == "section":
-            self.sections.append(a["id"])
 
 
 def _life(v):
@@ -55,16 +41,12 @@ def test_files_and_references(report):
     assert summary["failed"] == {}
     assert {p.name for p in (out / "figures").glob("*.png")} >= FIGURES
     assert {p.name for p in (out / "tables").glob("*.csv")} >= TABLES
-    p = _Refs()
+    p = ReportPage()
     p.feed((out / "report.html").read_text(encoding="utf-8"))
     assert set(p.img) == {f"figures/{f}" for f in FIGURES}
-    for ref in p.img + p.href:  # every image and CSV the page links exists, and is what it says
-        f = out / ref
-        assert f.is_file(), ref
-        if ref.endswith(".png"):
-            assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 5000
-        else:
-            assert len(pd.read_csv(f)) > 0
+    # every image and CSV the page links exists and is what it says; one table per CSV
+    assert html_problems(out, min_tables=len(TABLES)) == []
+    assert all((out / ref).stat().st_size > 5000 for ref in p.img)
     for sec in ("scenario", "validation", "speed", "road", "corrosion", "mechanism", "damage",
                 "sensitivity", "lives", "checks", "discussion"):
         assert sec in p.sections

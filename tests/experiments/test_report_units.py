@@ -228,3 +228,23 @@ def test_preset_doe_speeds_cover_the_speed_quadrature(name):
         DesignSpace.from_scenario(sc, doe).unit_sample(doe.n_points, seed=doe.seed)
     )["speed_mps"]
     assert x.min() < v.low + slack and x.max() > v.high - slack
+
+
+def test_html_check_fails_when_an_image_or_table_is_missing(tmp_path):
+    from .report_html import html_problems
+
+    (tmp_path / "figures").mkdir()
+    png = tmp_path / "figures" / "a.png"
+    png.write_bytes(b"\x89PNG\r\n\x1a\n" + b"\0" * 64)
+    frame = pd.DataFrame({"x": [1.0, 2.0]})
+    sec = Section("s1", "T", (Figure("figures/a.png", "cap"),
+                              Table(frame, "cap", "tables/t.csv")))
+    write_report(tmp_path, "Report", "meta", [sec])
+    assert html_problems(tmp_path, min_tables=1) == []
+    assert html_problems(tmp_path, min_tables=2) == ["1 tables, expected at least 2"]
+    png.unlink()
+    assert html_problems(tmp_path) == ["missing figures/a.png"]
+    png.write_text("not a png")
+    assert html_problems(tmp_path) == ["not a PNG: figures/a.png"]
+    (tmp_path / "tables" / "t.csv").unlink()
+    assert "missing tables/t.csv" in html_problems(tmp_path)

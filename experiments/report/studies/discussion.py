@@ -5,7 +5,11 @@ change the fatigue life little, much less than the random effect of the road
 surface condition; corrosion-induced fatigue-strength reduction has a large
 effect, with more than 60 % reduction of fatigue life for the corrosion levels
 considered. Every number in the text below comes from this run's results; the
-verdicts ("agrees", "differs") are comparisons of those numbers.
+verdicts ("agrees", "differs", "undecided") are comparisons of those numbers on one
+measure, the relative reduction of the fatigue life (:mod:`.findings`), and where we
+differ the text gives our model's reasons, computed from the same run (the
+fatigue design point's corrosion rate, the mean-path stress change, the S-N
+constant in force, the environments' A, B scatter).
 """
 
 from __future__ import annotations
@@ -18,8 +22,8 @@ from ..context import BASE_LABEL
 from ..document import Section, Table, fmt
 from ..variants import no_corrosion
 
-__all__ = ["lives_section", "discussion_section", "life_change", "change_phrase",
-           "beta_fatigue_end"]
+__all__ = ["lives_section", "discussion_section", "life_change", "beta_fatigue_end",
+           "design_point_switches"]
 
 
 def life_change(life, ref, horizon: float) -> tuple[float, str]:
@@ -131,31 +135,6 @@ def _section_loss_stress(ctx):
     return pen_end, change, cv
 
 
-def change_phrase(life, ref, horizon: float) -> str:
-    """A sentence fragment for a fatigue life against the no-corrosion one (None: beyond
-    the horizon)."""
-    h = fmt(horizon, "g")
-    if life is not None and ref is not None:
-        c = life / ref - 1.0
-        if abs(c) < 1e-12:
-            return f"leaves the fatigue life at {fmt(life, '.3g')} years"
-        verb = "shortens" if c < 0 else "lengthens"
-        return (f"{verb} the fatigue life from {fmt(ref, '.3g')} to {fmt(life, '.3g')} years "
-                f"({fmt(100 * c, '+.1f')} %)")
-    if life is not None:
-        red = max(1.0 - life / horizon, 0.0)
-        bound = (f"at least {fmt(100 * red, '.1f')} % shorter" if red >= 5e-4
-                 else "shorter by an amount the horizon hides")
-        last = " (the last block)" if life >= horizon else ""
-        return (
-            f"ends the fatigue life at {fmt(life, '.3g')} years{last}, while without corrosion "
-            f"it lasts beyond the {h}-year horizon ({bound})"
-        )
-    if ref is None:
-        return f"leaves the fatigue life beyond the {h}-year horizon, as without corrosion"
-    return f"lengthens the fatigue life beyond the {h}-year horizon"
-
-
 def _life_text(v) -> str:
     return "beyond the horizon" if v is None else f"{fmt(v, '.3g')} years"
 
@@ -166,119 +145,219 @@ def beta_fatigue_end(run) -> float:
     return float(last["beta_fatigue"] if "beta_fatigue" in last else last["beta"])
 
 
-def discussion_section(ctx) -> Section:
+def design_point_switches(curve, *, min_drop: float = 0.2, factor: float = 2.0) -> list[dict]:
+    """Blocks where the fatigue mode's beta drops by more than ``factor`` times the drop of
+    either neighbouring block (and by more than ``min_drop``): FORM's design point has
+    moved to another failure region, not a smooth decrease.
+
+    Returns one dict per such block: ``year``, ``drop`` (of beta_fatigue), and where the
+    curve has them the design point's corrosion A, B before and after and the block's
+    evaluations outside the surrogate's box.
+    """
+    col = "beta_fatigue" if "beta_fatigue" in curve else "beta"
+    b = curve[col].to_numpy(float)
+    if b.size < 3:
+        return []
+    drop = -np.diff(b)
+    before = np.r_[0.0, drop[:-1]]
+    after = np.r_[drop[1:], 0.0]
+    out = []
+    for i in np.nonzero((drop > min_drop) & (drop > factor * np.maximum(before, after)))[0]:
+        row = {"year": float(curve["year"].iloc[i + 1]), "drop": float(drop[i])}
+        for c in ("x_corrosion_a", "x_corrosion_b"):
+            if c in curve:
+                row[c[2:] + "_before"] = float(curve[c].iloc[i])
+                row[c[2:] + "_after"] = float(curve[c].iloc[i + 1])
+        if "n_outside_box" in curve:
+            row["n_outside_box"] = int(curve["n_outside_box"].iloc[i + 1])
+        out.append(row)
+    return out
+
+
+def _switch_text(ctx) -> str | None:
+    """A paragraph on the beta_f curves whose FORM design point jumps, or None."""
+    parts = []
+    for run in ctx.all_runs():
+        for sw in design_point_switches(run.curve):
+            t = f"{run.label}: −{fmt(sw['drop'], '.2f')} in year {fmt(sw['year'], '.3g')}"
+            if "corrosion_b_after" in sw:
+                t += (f" (design point A {fmt(sw['corrosion_a_before'], '.3g')} → "
+                      f"{fmt(sw['corrosion_a_after'], '.3g')} µm/year^B, B "
+                      f"{fmt(sw['corrosion_b_before'], '.3f')} → "
+                      f"{fmt(sw['corrosion_b_after'], '.3f')}"
+                      + (f"; {sw['n_outside_box']} evaluations outside the surrogate's box"
+                         if sw.get("n_outside_box") else "") + ")")
+            parts.append(t)
+    if not parts:
+        return None
+    b_max = ctx.rel_config().random.corrosion_b_max
+    return (
+        "Steps in β_f(t): " + "; ".join(parts) + ". These are not numerical noise: the fatigue "
+        "limit state has two failure regions, one near the mean corrosion rate (large S-N "
+        "scatter) and one in the upper tail of the corrosion rate"
+        + (f" (B at its bound {fmt(b_max, 'g')}, large A)" if b_max else "")
+        + ", where the plates are corroded through and the surrogate's stress table continues "
+        "linearly beyond its box. FORM follows the nearer region; when the tail region becomes "
+        "the nearer one, β_f steps down. The β_f there rests on extrapolated stresses in states "
+        "that the plate-consumption mode already counts as failed; the system β accounts for "
+        "both."
+    )
+
+
+def _design_point(ctx, run):
+    """(penetration at the life's design point, mean penetration then, A*, B*) in µm per face
+    of the block ending at the fatigue life, or None where the curve has no design point."""
+    corr = ctx.scenario.deterioration.corrosion
+    c = run.curve
+    if corr is None or run.life_years is None or "x_corrosion_a" not in c:
+        return None
+    row = c[c["year"] == run.life_years].iloc[0]
+    t0 = float(run.life_years) - float(ctx.scenario.deterioration.block_years)
+    a, b = float(row["x_corrosion_a"]), float(row["x_corrosion_b"])
+    return (float(corr.penetration_um(t0, a, b)), float(corr.penetration_um(t0)), a, b)
+
+
+def _why_section_loss(ctx, sl) -> str:
+    """Our model's reasons for the section-loss effect (numbers of this run)."""
+    pen_end, dchange, cv = _section_loss_stress(ctx)
+    text = (
+        f"Why, in our model: along the mean corrosion path section loss raises the per-truck "
+        f"E[D_p] by {fmt(100 * dchange, '.3g')} % at the end-of-life mean penetration "
+        f"({fmt(pen_end, '.4g')} µm per face; surrogate, mean speed, initial road, averaged "
+        f"over trucks and lanes), against a coefficient of variation of D_p of "
+        f"{fmt(100 * cv, '.3g')} % from the road's random phase alone."
+    )
+    dp = _design_point(ctx, sl)
+    if dp is not None:
+        pen, mean, a, b = dp
+        a0, b0 = ctx.scenario.deterioration.corrosion.mean_ab
+        hi = float(ctx.model.bounds_["penetration_um"][1])
+        text += (
+            f" But the fatigue life is not set on the mean path: at the section-loss-only life "
+            f"(year {fmt(sl.life_years, '.3g')}) the FORM design point has A = {fmt(a, '.3g')} "
+            f"(mean {fmt(a0, '.3g')}) and B = {fmt(b, '.3f')} (mean {fmt(b0, '.3f')}), a "
+            f"penetration of {fmt(pen, '.4g')} µm per face, {fmt(pen / mean, '.3g')} times the "
+            f"mean path's {fmt(mean, '.4g')} µm"
+            + (f" and beyond the surrogate's box ({fmt(hi, '.4g')} µm, the web's plate "
+               "allowance)" if pen > hi else "")
+            + ". The random corrosion rate's upper tail (A, B lognormal with the "
+            "environment's COVs and correlation), not the mean section loss, shortens the life."
+        )
+    return text
+
+
+def _why_strength(ctx, sr) -> str:
+    st = ctx.scenario.deterioration.strength
+    if sr.life_years is None or st.model == "none":
+        return ""
+    cat = ctx.scenario.build_bridge().modal.details[0].category
+    q = st.curve(cat, float(sr.life_years)).a_mpa3 / st.curve(cat, 0.0).a_mpa3
+    m = float(ctx.scenario.cycles.m)
+    return (
+        f" Why, in our model: the '{st.model}' strength model (floor category "
+        f"{st.floor_category}) lowers the S-N constant in force to {fmt(q, '.3g')} of its "
+        f"initial value by year {fmt(sr.life_years, '.3g')} (as a stress factor "
+        f"{fmt(q ** (-1 / m), '.3g')} at m = {fmt(m, 'g')}); it depends on the exposure time "
+        "only, not on the corrosion rate's scatter."
+    )
+
+
+def _why_levels(ctx, none) -> str:
+    text = ""
+    if none.life_years is not None:
+        text += (
+            f" Our no-corrosion fatigue life is {fmt(none.life_years, '.3g')} years at target β "
+            f"{fmt(ctx.target_beta, 'g')}; a 60 % reduction needs a life of "
+            f"{fmt(0.4 * none.life_years, '.3g')} years or less."
+        )
+    inv = _inverted_environments(ctx)
+    if inv:
+        text += " " + inv
+    return text
+
+
+def _inverted_environments(ctx) -> str:
+    """Pairs of environments where the larger mean penetration has the longer fatigue life."""
+    from ..variants import environment_variant
+
     horizon = float(ctx.scenario.deterioration.service_life_years)
     get = {r.label: r for r in ctx.all_runs()}
-    none = get["no corrosion"]
-    sl = get.get("section loss only")
-    sr = get.get("strength reduction only")
-    both = get.get("section loss + strength reduction")
-    b0 = beta_fatigue_end(none)
+    rows = []
+    for steel, env in ctx.config.environments:
+        run = get.get(f"{steel} steel, {env}")
+        if run is None or run.life_years is None:
+            continue
+        corr = environment_variant(ctx.raw, steel, env).deterioration.corrosion
+        rows.append((f"{steel} steel, {env}", float(corr.penetration_um(horizon)),
+                     run.life_years, corr.params))
+    pairs = [(x, y) for x in rows for y in rows if x[1] > y[1] and x[2] > y[2]]
+    if not pairs:
+        return ""
+    x, y = max(pairs, key=lambda p: p[0][2] - p[1][2])
+
+    def desc(r):
+        p = r[3]
+        return (f"{r[0]} (mean {fmt(r[1], '.4g')} µm at {fmt(horizon, 'g')} years, COV of A "
+                f"{fmt(p['cov_a'], 'g')}, of B {fmt(p['cov_b'], 'g')}, correlation "
+                f"{fmt(p['rho_ab'], 'g')})")
+
+    return (
+        f"The corrosion level is not the mean penetration alone: {desc(x)} has a longer "
+        f"fatigue life ({fmt(x[2], '.3g')} years) than {desc(y)} ({fmt(y[2], '.3g')} years); "
+        "the life follows the upper tail of A t^B, which the scatter and correlation of A and B "
+        "set."
+    )
+
+
+def discussion_section(ctx) -> Section:
+    from .findings import paper_findings
+
+    horizon = float(ctx.scenario.deterioration.service_life_years)
+    get = {r.label: r for r in ctx.all_runs()}
+    none = get.get("no corrosion")
+    both = get.get(BASE_LABEL)
+    lives = {k: r.life_years for k, r in get.items()}
+    road = [r.label for r in ctx.all_runs()
+            if r.label.startswith(("constant ", "deteriorating"))]
+    levels = [BASE_LABEL] + [f"{s} steel, {e}" for s, e in ctx.config.environments]
+    findings = paper_findings(lives, horizon, road_labels=road,
+                              level_labels=[x for x in dict.fromkeys(levels)])
     paras = [
-        "Zhang & Yuan (2014) find that corrosion-induced area and inertia loss change the "
+        "Zhang & Yuan (2014) find (1) that corrosion-induced area and inertia loss change the "
         "fatigue life little, much less than the random effect of the road surface condition, "
-        "and that corrosion-induced fatigue-strength reduction dominates, with more than 60 % "
-        "reduction of fatigue life for the corrosion levels they consider. Our bridge, detail, "
-        "traffic and deterioration parameters are this project's assumptions, not the paper's, "
-        "so the comparison is of tendencies, not of numbers. Besides the lives we compare the "
-        f"fatigue mode's β at the end of the {fmt(horizon, 'g')}-year service life (β_f; "
-        f"{fmt(b0, '.3f')} without corrosion), which is defined even where a life lies beyond "
-        "the horizon."
+        "(2) that corrosion-induced fatigue-strength reduction dominates, and (3) more than "
+        "60 % reduction of fatigue life for the corrosion levels they consider. Our bridge, "
+        "detail, traffic and deterioration parameters are this project's assumptions, not the "
+        "paper's, so the comparison is of tendencies, not of numbers. One measure throughout: "
+        "the relative reduction of the fatigue life (the fatigue mode alone, first year with "
+        f"β_f below {fmt(ctx.target_beta, 'g')}) against a reference case; a life beyond the "
+        f"{fmt(horizon, 'g')}-year horizon gives a bound, and a bound that cannot decide a "
+        "finding leaves it undecided."
     ]
     if both is not None and both.governing_mode() != "fatigue":
         by = ("plate consumption" if both.governing_mode() == "plate consumption"
               else "fatigue and plate consumption together")
         paras.append(
             f"The scenario's system life ({_life_text(both.system_life_years)}) is set by {by} "
-            "(plate consumption: a flange or web corroded below its minimum thickness; section-loss "
-            f"life {_life_text(both.section_loss_life_years)}), a strength failure mode beside "
+            "(a flange or web corroded below its minimum thickness; section-loss life "
+            f"{_life_text(both.section_loss_life_years)}), a strength failure mode beside "
             "fatigue that the paper does not consider; the comparison below is of fatigue "
             f"lives (fatigue mode alone: {_life_text(both.life_years)})."
         )
-    d_sl = math.nan
-    if sl is not None:
-        d_sl = b0 - beta_fatigue_end(sl)
-        pen_end, dchange, cv = _section_loss_stress(ctx)
-        text = (
-            f"Section loss alone {change_phrase(sl.life_years, none.life_years, horizon)}"
-            + f", and lowers β_f by {fmt(d_sl, '.3f')}. At the end-of-life mean penetration "
-            f"({fmt(pen_end, '.4g')} µm per face) it raises the per-truck E[D_p] by "
-            f"{fmt(100 * dchange, '.3g')} % (surrogate, mean speed, initial road, averaged over "
-            f"trucks and lanes), while the road's random phase alone gives single passages a "
-            f"coefficient of variation of D_p of {fmt(100 * cv, '.3g')} %."
-        )
-        road_runs = [r for r in ctx.all_runs() if r.label.startswith(("constant ", "deteriorating"))]
-        if road_runs:
-            betas = [beta_fatigue_end(r) for r in road_runs]
-            spread = max(betas) - min(betas)
-            lo_r = road_runs[int(np.argmin(betas))].label
-            hi_r = road_runs[int(np.argmax(betas))].label
-            text += (
-                f" Across the road conditions β_f spans {fmt(spread, '.3f')} (from "
-                f"{fmt(min(betas), '.3f')}, {lo_r}, to {fmt(max(betas), '.3f')}, {hi_r})."
-            )
-            text += (
-                " As in the paper, section loss matters less than the road condition."
-                if d_sl < spread
-                else " Unlike the paper, section loss here matters as much as or more than the "
-                "road condition: our plates lose a larger share of their thickness over the "
-                "service life than the paper's members, or our roads deteriorate less."
-            )
-        sens = ctx.sensitivity
-        if sens is not None:
-            sob = sens["sobol"]
-            road = sob[sob["input"].str.startswith(("initial road", "road deterioration"))]
-            corr = sob[sob["input"].str.startswith("corrosion")]
-            if len(road) and len(corr):
-                text += (
-                    f" In the Sobol' analysis of ln D at year {fmt(sens['year'], '.3g')}, the road "
-                    f"inputs' first-order indices sum to {fmt(road['first_order'].sum(), '.3f')} "
-                    f"and the corrosion rate's to {fmt(corr['first_order'].sum(), '.3f')}."
-                )
+    why = {
+        "section_loss_vs_road": lambda: " " + _why_section_loss(ctx, get["section loss only"]),
+        "strength_dominates": lambda: _why_strength(ctx, get["strength reduction only"]),
+        "over_60": lambda: _why_levels(ctx, none),
+    }
+    for i, f in enumerate(findings, 1):
+        verdict = {"agrees": "We agree", "differs": "We differ",
+                   "undecided": "Undecided"}[f.verdict]
+        text = f"Finding {i}, {f.claim}: {verdict}. {f.text}"
+        if f.verdict != "agrees":
+            text += why[f.key]()
         paras.append(text)
-    if sr is not None and both is not None:
-        d_sr = b0 - beta_fatigue_end(sr)
-        text = (
-            f"Fatigue-strength reduction alone {change_phrase(sr.life_years, none.life_years, horizon)}"
-            f", and lowers β_f by {fmt(d_sr, '.3f')}; with section loss as well it "
-            f"{change_phrase(both.life_years, none.life_years, horizon)}."
-        )
-        red, bound = _reduction(both.life_years, none.life_years, horizon)
-        what = "on the fatigue life"
-        if math.isfinite(red):
-            if red > 0.6:
-                text += (
-                    f" The paper's more than 60 % reduction is reproduced {what}: "
-                    f"{'at least ' if bound else ''}{fmt(100 * red, '.1f')} %."
-                )
-            elif bound:
-                text += (
-                    f" Whether the paper's more than 60 % reduction holds {what} cannot be told: "
-                    f"the no-corrosion life lies beyond the horizon and the bound is "
-                    f"{fmt(100 * red, '.1f')} %."
-                )
-            else:
-                text += (
-                    f" The paper's more than 60 % reduction is not reached {what}: "
-                    f"{fmt(100 * red, '.1f')} %; our strength model "
-                    f"('{ctx.scenario.deterioration.strength.model}', floor category "
-                    f"{ctx.scenario.deterioration.strength.floor_category}), target β "
-                    f"{fmt(ctx.target_beta, 'g')} and traffic differ from the paper's."
-                )
-        if math.isfinite(d_sl):
-            text += (
-                " Strength reduction lowers β_f more than section loss does, as in the paper."
-                if d_sr > d_sl
-                else " Unlike the paper, section loss lowers β_f more than strength reduction does."
-            )
-        paras.append(text)
+    sw = _switch_text(ctx)
+    if sw:
+        paras.append(sw)
+    ctx.findings = findings
     return Section("discussion", "Discussion: comparison with Zhang & Yuan (2014)", tuple(paras))
-
-
-def _reduction(life, ref, horizon):
-    """(relative reduction, is_lower_bound); NaN when the life lies beyond the horizon."""
-    if life is None:
-        return math.nan, False
-    if ref is None:
-        return 1.0 - life / horizon, True
-    return 1.0 - life / ref, False

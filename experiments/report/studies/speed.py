@@ -16,7 +16,8 @@ import numpy as np
 from ..document import Figure, Section, Table, fmt
 from ..figures import pyplot, save
 
-__all__ = ["physics_points", "speed_section", "point_summary", "parity_figure", "parity_table"]
+__all__ = ["physics_points", "speed_section", "point_summary", "parity_figure", "parity_table",
+           "classes_outside_box"]
 
 log = logging.getLogger("bridgelife.report")
 
@@ -113,7 +114,7 @@ def point_summary(points, model, m: float):
     for c in model.input_names_:
         if c not in X:
             X[c] = 0.0
-    pred = model.predict_distribution(X[list(model.input_names_)])
+    pred = _quiet_predict(model, X)
     for c in ("s_re_mpa", "n_cycles", "damage_mean", "log_damage_mean", "log_damage_std"):
         out[f"surrogate_{c}"] = pred[c].to_numpy(float)
     out["z"] = (out["surrogate_log_damage_mean"] - out["log_damage_mean"]) / out["log_damage_se"]
@@ -138,7 +139,27 @@ def _lines(model, sc, cfg, vehicle, lane, cls):
     for c in model.input_names_:
         if c not in X:
             X[c] = 0.0
-    return v, model.predict_distribution(X[list(model.input_names_)])
+    return v, _quiet_predict(model, X)
+
+
+def _quiet_predict(model, X):
+    """``predict_distribution`` without its per-call ExtrapolationWarning: the speed study
+    says once which road classes lie outside the box (:func:`classes_outside_box`)."""
+    import warnings
+
+    from physics.errors import ExtrapolationWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExtrapolationWarning)
+        return model.predict_distribution(X[list(model.input_names_)])
+
+
+def classes_outside_box(model, classes) -> list[str]:
+    """The road classes whose class-centre phi(n0) lies outside the surrogate's box."""
+    from physics import phi_n0_of_class
+
+    lo, hi = model.bounds_["log_phi_n0"]
+    return [c for c in classes if not lo <= np.log(phi_n0_of_class(c)) <= hi]
 
 
 def _figure(ctx, summary, path):
@@ -234,6 +255,15 @@ def parity_table(summary):
 def speed_section(ctx) -> Section:
     """The speed study's section (figure, physics-point table)."""
     summary = ctx.point_summary
+    out = classes_outside_box(ctx.model, ctx.config.speed_classes)
+    if out:
+        lo, hi = np.exp(ctx.model.bounds_["log_phi_n0"]) * 1e6
+        note = (f"road class(es) {', '.join(out)} lie outside the surrogate's phi(n0) box "
+                f"({fmt(lo, '.3g')}–{fmt(hi, '.3g')}·10^-6 m^3/cycle): their lines and parity "
+                "points extrapolate (widen [doe] phi_n0_range or drop them from "
+                "[report] speed_classes)")
+        log.warning("speed study: %s", note)
+        ctx.extrapolation_notes.append(f"speed study: {note}")
     fig = ctx.figures / "speed.png"
     _figure(ctx, summary, fig)
     pk = summary.groupby(["vehicle", "lane"]).apply(
