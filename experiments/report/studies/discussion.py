@@ -353,7 +353,7 @@ def discussion_section(ctx) -> Section:
         verdict = {"agrees": "We agree", "differs": "We differ",
                    "undecided": "Undecided"}[f.verdict]
         text = f"Finding {i}, {f.claim}: {verdict}. {f.text}"
-        if f.verdict != "agrees":
+        if f.verdict == "differs":
             text += why[f.key]()
         paras.append(text)
     sw = _switch_text(ctx)
