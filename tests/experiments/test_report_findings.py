@@ -110,3 +110,25 @@ def test_design_point_switches_find_steps_not_smooth_decrease():
     sw = design_point_switches(_curve(beta, a, b))
     assert len(sw) == 1 and sw[0]["year"] == 4 and sw[0]["drop"] == pytest.approx(0.78)
     assert sw[0]["corrosion_a_before"] == 97.8 and sw[0]["corrosion_b_after"] == 1.0
+
+
+def test_one_block_apart_is_undecided_with_yearly_blocks():
+    # the fresh paper report: section loss only 29, strength reduction only 30, none 50
+    lives = _lives(none=50.0, sl=29.0, sr=30.0, both=25.0, roads=(25.0, 23.0, 14.0))
+    v = {f.key: f for f in paper_findings(lives, 75.0, road_labels=ROADS, level_labels=LEVELS,
+                                          block=1.0)}
+    assert v["strength_dominates"].verdict == "undecided"
+    sl = v["strength_dominates"].values["section_loss"]
+    assert (sl.lo, sl.hi) == pytest.approx((1 - 29 / 49, 1 - 28 / 50))
+    assert sl.text() == "40.8–44.0 %"
+    assert v["section_loss_vs_road"].verdict == "differs"  # 41-44 % vs half of 42-48 %
+    road = v["section_loss_vs_road"].values["road"]
+    assert (road.lo, road.hi) == pytest.approx((1 - 14 / 24, 1 - 13 / 25))
+    assert v["over_60"].verdict == "differs"  # 49-52 % at most
+    # without the block resolution the one year would decide it
+    assert _verdicts(lives)["strength_dominates"].verdict == "differs"
+    # three blocks apart is decided with yearly blocks
+    lives3 = {**lives, "strength reduction only": 33.0}
+    v3 = {f.key: f for f in paper_findings(lives3, 75.0, road_labels=ROADS,
+                                           level_labels=LEVELS, block=1.0)}
+    assert v3["strength_dominates"].verdict == "differs"

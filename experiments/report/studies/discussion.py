@@ -319,9 +319,13 @@ def discussion_section(ctx) -> Section:
     lives = {k: r.life_years for k, r in get.items()}
     road = [r.label for r in ctx.all_runs()
             if r.label.startswith(("constant ", "deteriorating"))]
-    levels = [BASE_LABEL] + [f"{s} steel, {e}" for s, e in ctx.config.environments]
-    findings = paper_findings(lives, horizon, road_labels=road,
-                              level_labels=[x for x in dict.fromkeys(levels)])
+    corr = ctx.scenario.deterioration.corrosion
+    own = (getattr(corr, "steel", None), getattr(corr, "environment", None))
+    levels = [BASE_LABEL] + [f"{s} steel, {e}" for s, e in ctx.config.environments
+                             if (s, e) != own]  # the scenario's own environment is BASE_LABEL
+    block = float(ctx.scenario.deterioration.block_years)
+    findings = paper_findings(lives, horizon, road_labels=road, level_labels=levels,
+                              block=block)
     paras = [
         "Zhang & Yuan (2014) find (1) that corrosion-induced area and inertia loss change the "
         "fatigue life little, much less than the random effect of the road surface condition, "
@@ -331,8 +335,9 @@ def discussion_section(ctx) -> Section:
         "paper's, so the comparison is of tendencies, not of numbers. One measure throughout: "
         "the relative reduction of the fatigue life (the fatigue mode alone, first year with "
         f"β_f below {fmt(ctx.target_beta, 'g')}) against a reference case; a life beyond the "
-        f"{fmt(horizon, 'g')}-year horizon gives a bound, and a bound that cannot decide a "
-        "finding leaves it undecided."
+        f"{fmt(horizon, 'g')}-year horizon gives a bound, a life from "
+        f"{fmt(block, 'g')}-year blocks is known to within a block (so each reduction is a "
+        "range), and ranges that cannot decide a finding leave it undecided."
     ]
     if both is not None and both.governing_mode() != "fatigue":
         by = ("plate consumption" if both.governing_mode() == "plate consumption"

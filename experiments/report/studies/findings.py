@@ -3,8 +3,9 @@
 One measure throughout: the relative reduction of the fatigue life,
 ``r = 1 - L / L_ref`` (L: first block end with the fatigue mode's beta below the
 target). A life beyond the service-life horizon H is only known to be ``>= H``,
-so every reduction is an interval ``[lo, hi]`` and a verdict is given only where
-the interval decides it ('undecided' otherwise). The paper's findings
+and a life from ``block``-year blocks is only known to lie in the block ending
+at it, so every reduction is an interval ``[lo, hi]`` and a verdict is given only
+where the intervals decide it ('undecided' otherwise). The paper's findings
 (abstract) and the criteria used here:
 
 1. Corrosion-induced area and inertia loss change the life little, much less
@@ -52,9 +53,12 @@ class Reduction:
         return self.lo == self.hi
 
     def text(self) -> str:
-        """'52.8 %', 'at least 40.0 %', 'at most 10.0 %', 'none (...longer)' or 'unknown'."""
+        """'52.8 %', '40.8–44.0 %', 'at least 40.0 %', 'at most 10.0 %', 'none (...longer)' or
+        'unknown'."""
         if self.exact:
             return f"{fmt(100 * self.lo, '.1f')} %"
+        if math.isfinite(self.lo) and self.hi < 1.0:
+            return f"{fmt(100 * self.lo, '.1f')}–{fmt(100 * self.hi, '.1f')} %"
         if self.lo == -math.inf and self.hi >= 1.0:
             return "unknown (both lives beyond the horizon)"
         if self.lo == -math.inf and self.hi < 0:
@@ -64,28 +68,38 @@ class Reduction:
         return f"at least {fmt(100 * self.lo, '.1f')} %"
 
 
-def reduction(life: float | None, ref: float | None, horizon: float) -> Reduction:
-    """``1 - life / ref`` as an interval; None stands for a life beyond ``horizon`` (>= it)."""
-    if life is not None and ref is not None:
-        r = 1.0 - life / ref
-        return Reduction(r, r)
-    if life is not None:  # ref >= horizon
-        return Reduction(1.0 - life / horizon, 1.0)
-    if ref is not None:  # life >= horizon
-        return Reduction(-math.inf, 1.0 - horizon / ref)
-    return Reduction(-math.inf, 1.0)
+def _span(life: float | None, horizon: float, block: float) -> tuple[float, float]:
+    """Where a life reported as ``life`` can lie: the block ending at it, ``(life - block,
+    life]``, or beyond the horizon, ``[horizon, inf)`` for None."""
+    if life is None:
+        return horizon, math.inf
+    return max(life - block, 0.0), life
 
 
-def road_effect(lives: Sequence[float | None], horizon: float) -> Reduction:
-    """``1 - L_min / L_max`` over road conditions (None: beyond ``horizon``)."""
-    known = [v for v in lives if v is not None]
-    if not known:
-        return Reduction(0.0, 1.0)
-    lo_life = min(known)
-    if len(known) == len(lives):
-        r = 1.0 - lo_life / max(known)
-        return Reduction(r, r)
-    return Reduction(1.0 - lo_life / max(horizon, max(known)), 1.0)
+def _ratio(num: float, den: float) -> float:
+    if den == 0.0:
+        return math.inf
+    return 0.0 if math.isinf(den) and math.isfinite(num) else num / den
+
+
+def reduction(life: float | None, ref: float | None, horizon: float,
+              block: float = 0.0) -> Reduction:
+    """``1 - life / ref`` as an interval; None stands for a life beyond ``horizon``, and a
+    life of L years from ``block``-year blocks for any value in ``(L - block, L]``."""
+    lo_l, hi_l = _span(life, horizon, block)
+    lo_r, hi_r = _span(ref, horizon, block)
+    return Reduction(1.0 - _ratio(hi_l, lo_r), 1.0 - _ratio(lo_l, hi_r))
+
+
+def road_effect(lives: Sequence[float | None], horizon: float,
+                block: float = 0.0) -> Reduction:
+    """``1 - L_min / L_max`` over road conditions (None: beyond ``horizon``), as an interval
+    (see :func:`reduction` for ``block``)."""
+    spans = [_span(v, horizon, block) for v in lives]
+    min_lo, min_hi = min(s[0] for s in spans), min(s[1] for s in spans)
+    max_lo, max_hi = max(s[0] for s in spans), max(s[1] for s in spans)
+    lo = max(0.0, 1.0 - _ratio(min_hi, max_lo))
+    return Reduction(lo, 1.0 - _ratio(min_lo, max_hi))
 
 
 @dataclass(frozen=True)
@@ -123,7 +137,7 @@ def _section_loss_vs_road(sl: Reduction, road: Reduction, road_labels) -> Findin
         f"{fmt(100 * MUCH_LESS, 'g')} % of the road effect"
     )
     if verdict == "undecided":
-        text += ": the lives beyond the horizon leave it undecided."
+        text += ": the ranges (block length, horizon) leave it undecided."
     else:
         text += f": here section loss is {'' if much_less else 'not '}much less than the road."
     return Finding("section_loss_vs_road", "area and inertia loss change the life little, much "
@@ -140,7 +154,8 @@ def _strength_dominates(sr: Reduction, sl: Reduction) -> Finding:
     )
     text += {True: ": strength reduction has the larger effect.",
              False: ": section loss has the larger (or an equal) effect.",
-             None: ": the lives beyond the horizon leave the order undecided."}[less]
+             None: ": the ranges overlap (lives one block apart or beyond the horizon), so "
+             "the order is undecided."}[less]
     return Finding("strength_dominates", "fatigue-strength reduction dominates", verdict,
                    {"strength_reduction": sr, "section_loss": sl}, text)
 
@@ -162,7 +177,7 @@ def _over_60(levels: Mapping[str, Reduction]) -> Finding:
         f"{fmt(100 * PAPER_REDUCTION, 'g')} %"
     )
     if verdict == "undecided":
-        text += " and the lives beyond the horizon leave the others undecided."
+        text += " and the ranges (block length, horizon) leave the others undecided."
     else:
         text += "."
     return Finding("over_60", f"more than {fmt(100 * PAPER_REDUCTION, 'g')} % reduction of "
@@ -178,6 +193,7 @@ def paper_findings(
     none: str = "no corrosion",
     section_loss: str = "section loss only",
     strength: str = "strength reduction only",
+    block: float = 0.0,
 ) -> list[Finding]:
     """The paper's findings checked on fatigue lives (years; None: beyond ``horizon``).
 
@@ -189,6 +205,8 @@ def paper_findings(
         scenario's corrosion).
     level_labels : the corrosion levels of finding 3 (the scenario's corrosion and the
         environments studied).
+    block : block length of the life curves, years: a life of L years lies in
+        ``(L - block, L]``, so two lives one block apart may not be told apart.
 
     Returns
     -------
@@ -199,14 +217,14 @@ def paper_findings(
     if ref == "missing":
         return out
     have_sl, have_sr = section_loss in lives, strength in lives
-    sl = reduction(lives[section_loss], ref, horizon) if have_sl else None
+    sl = reduction(lives[section_loss], ref, horizon, block) if have_sl else None
     roads = [r for r in road_labels if r in lives]
     if sl is not None and len(roads) >= 2:
-        out.append(_section_loss_vs_road(sl, road_effect([lives[r] for r in roads], horizon),
+        out.append(_section_loss_vs_road(sl, road_effect([lives[r] for r in roads], horizon, block),
                                          roads))
     if sl is not None and have_sr:
-        out.append(_strength_dominates(reduction(lives[strength], ref, horizon), sl))
-    levels = {k: reduction(lives[k], ref, horizon) for k in level_labels if k in lives}
+        out.append(_strength_dominates(reduction(lives[strength], ref, horizon, block), sl))
+    levels = {k: reduction(lives[k], ref, horizon, block) for k in level_labels if k in lives}
     if levels:
         out.append(_over_60(levels))
     return out
