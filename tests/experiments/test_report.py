@@ -71,6 +71,13 @@ def test_key_relations(report):
     assert _life(lives["strength reduction only"]) <= none
     assert _life(lives["section loss only"]) <= none
     assert both <= min(_life(lives["strength reduction only"]), _life(lives["section loss only"]))
+    # the discussion claims agreement exactly where the computed verdicts say so
+    verdicts = [f["verdict"] for f in summary["findings"]]
+    assert len(verdicts) == 3 and set(verdicts) <= {"agrees", "differs", "undecided"}
+    md = (out / "report.md").read_text(encoding="utf-8")
+    for word, v in (("We agree.", "agrees"), ("We differ.", "differs"), ("Undecided.", "undecided")):
+        assert md.count(word) == verdicts.count(v), word
+    assert "As in the paper" not in md
     curves = pd.read_csv(out / "tables" / "lives.csv")
     assert set(curves["case"]) == set(lives)
     checks = pd.read_csv(out / "tables" / "checks.csv")
