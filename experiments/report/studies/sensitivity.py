@@ -19,6 +19,7 @@ and interpolated bilinearly.
 from __future__ import annotations
 
 import dataclasses
+import logging
 
 import numpy as np
 
@@ -28,6 +29,8 @@ from ..figures import pyplot, save
 from ..sobol import sobol_indices
 
 __all__ = ["sensitivity_section", "LnDamageModel", "form_importance"]
+
+log = logging.getLogger("bridgelife.report")
 
 
 class LnDamageModel:
@@ -159,12 +162,8 @@ def sensitivity_section(ctx) -> Section:
     below = np.nonzero(bf < ctx.target_beta)[0]
     k = int(below[0]) if below.size else years.size - 1  # the fatigue mode's life
     year = float(years[k])
-    fi = form_importance(ctx, k)
+    fi, sob, n_runs, n_outside, ranges = _analyses(ctx, k)
     imp = pd.DataFrame({"variable": list(fi["importance"]), "importance": list(fi["importance"].values())})
-    model = LnDamageModel(ctx, k)
-    res = sobol_indices(model, model.ppf, model.labels, ctx.config.sobol_n,
-                        seed=ctx.config.seed, groups=model.groups)
-    sob = res.to_frame()
     _figure(imp, sob, ctx.figures / "sensitivity.png", year)
     top = sob.sort_values("total_effect", ascending=False).iloc[0]
     road = sob[sob["input"].str.startswith(("initial road", "road deterioration"))]
@@ -174,7 +173,7 @@ def sensitivity_section(ctx) -> Section:
         f"FORM (β = {fmt(fi['beta'], '.3f')}{'' if fi['converged'] else ', not converged'}) puts "
         f"{fmt(100 * imp.importance.max(), '.3g')} % of the importance on "
         f"{imp.loc[imp.importance.idxmax(), 'variable']}.",
-        f"Sobol' indices of ln D at that year ({res.n_runs} surrogate evaluations of the damage path, "
+        f"Sobol' indices of ln D at that year ({n_runs} surrogate evaluations of the damage path, "
         f"bootstrap standard errors): the largest total effect is {top['input']} "
         f"({fmt(top['total_effect'], '.3f')}).",
     ]
@@ -184,8 +183,8 @@ def sensitivity_section(ctx) -> Section:
             f"{fmt(road['first_order'].sum(), '.3f')} against corrosion rate "
             f"{fmt(corr['first_order'].sum(), '.3f')}."
         )
-    if model.n_outside:
-        parts.append(f"{model.n_outside} table look-ups fell outside the surrogate's box and were clamped.")
+    if n_outside:
+        parts.append(f"{n_outside} table look-ups fell outside the surrogate's box and were clamped.")
     ctx.sensitivity = {"year": year, "sobol": sob, "form": imp}
     return Section(
         "sensitivity",
@@ -193,8 +192,8 @@ def sensitivity_section(ctx) -> Section:
         (
             " ".join(parts),
             f"Road inputs of the Sobol' analysis (ours): initial IRI uniform on "
-            f"{fmt(model.iri_range[0], '.3g')}–{fmt(model.iri_range[1], '.3g')} m/km, eta uniform on "
-            f"{fmt(model.eta_range[0], '.3g')}–{fmt(model.eta_range[1], '.3g')} per year; corrosion A and B "
+            f"{fmt(ranges[0][0], '.3g')}–{fmt(ranges[0][1], '.3g')} m/km, eta uniform on "
+            f"{fmt(ranges[1][0], '.3g')}–{fmt(ranges[1][1], '.3g')} per year; corrosion A and B "
             "form one group because they are correlated.",
             Figure("figures/sensitivity.png", "FORM importance factors of g at the life, and "
                    "Sobol' first-order and total indices of ln D (±2 SE)."),
@@ -208,6 +207,49 @@ def sensitivity_section(ctx) -> Section:
                                                "total_effect_se")}),
         ),
     )
+
+
+def _analyses(ctx, k: int):
+    """FORM importance and Sobol' indices at block k of the base scenario, cached beside the
+    life curves (keyed by the base curve's key, the Sobol' sample size, seed and block)."""
+    import hashlib
+    import json
+
+    import pandas as pd
+
+    from ..pipeline import _json_safe
+
+    path = None
+    if ctx.model_digest:
+        sc = _base(ctx)
+        key = repr((ctx._key(sc, ctx.rel_config(sc)), "sobol", ctx.config.sobol_n,
+                    ctx.config.seed, int(k)))
+        path = ctx.out_dir / "cache" / "sensitivity"
+        path = path / f"{hashlib.sha256(key.encode()).hexdigest()[:32]}.json"
+        if path.exists():
+            try:
+                b = json.loads(path.read_text())
+                log.info("sensitivity reused from %s", path.name)
+                return (b["form"], pd.DataFrame(**b["sobol"]), b["n_runs"], b["n_outside"],
+                        b["ranges"])
+            except (OSError, ValueError, KeyError, TypeError):
+                log.warning("ignoring an unreadable cached sensitivity result %s", path)
+    fi = form_importance(ctx, k)
+    model = LnDamageModel(ctx, k)
+    res = sobol_indices(model, model.ppf, model.labels, ctx.config.sobol_n,
+                        seed=ctx.config.seed, groups=model.groups)
+    sob = res.to_frame()
+    ranges = [list(map(float, model.iri_range)), list(map(float, model.eta_range))]
+    out = (fi, sob, int(res.n_runs), int(model.n_outside), ranges)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        blob = {"form": {kk: (dict(v) if isinstance(v, dict) else v) for kk, v in fi.items()},
+                "sobol": sob.to_dict(orient="split", index=False), "n_runs": out[2],
+                "n_outside": out[3], "ranges": ranges}
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(_json_safe(blob)))
+        tmp.replace(path)
+    return out
 
 
 def _base(ctx):
