@@ -34,6 +34,8 @@ __all__ = ["MixtureNet", "mixture_log_prob", "mixture_moments", "mixture_cdf"]
 #: Floors on the component standard deviations of ln D_p and ln N_c; N_c is a count of
 #: (half) cycles, so without a floor ln N_c's spread could collapse where N_c is constant.
 SIGMA_FLOOR = (1e-3, 0.05)
+#: Rows per slice of a batch prediction (see :meth:`MixtureNet.mean_damage_batched`).
+PREDICT_CHUNK = 8192
 _N_PAR = 6  # logit w, mu_D, mu_N, raw sigma_D, raw sigma_N, raw rho
 
 
@@ -119,16 +121,34 @@ class MixtureNet(nn.Module):
         xc = x[:, cont].unsqueeze(0).expand(self.n_members, -1, -1)
         return torch.baddbmm(table[:, code, :], xc, wc)
 
-    def raw(self, x: torch.Tensor) -> torch.Tensor:
-        """Head outputs before the output transforms, (M, n, K*6)."""
-        h = self._first_layer(x)
-        for layer in self.hidden[1:]:
-            h = layer(nn.functional.silu(h))
-        return self.head(nn.functional.silu(h))
+    def design(self, x: torch.Tensor) -> torch.Tensor:
+        """The first layer's input ``[scaled continuous, one-hot levels]``, (n, width).
 
-    def forward(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Mixture parameters, each of shape (n, M, K), in physical units (ln MPa^m, ln 1)."""
-        out = self.raw(x)
+        Training evaluates it once for all runs (the scalers are fixed while training) and
+        passes it with ``design=True``: fewer operations per step than the folded path.
+        """
+        cont = self._cont
+        parts = [(x[:, cont] - self.x_offset[cont]) / self.x_scale[cont]]
+        for j in self._cat:
+            parts.append(nn.functional.one_hot(x[:, j].round().long(), self.n_levels[j]))
+        return torch.cat([p.to(x.dtype) for p in parts], dim=1)
+
+    def raw(self, x: torch.Tensor, *, design: bool = False) -> torch.Tensor:
+        """Head outputs before the output transforms, (M, n, K*6); ``design``: ``x`` is
+        the output of :meth:`design` rather than inputs in physical units."""
+        if design:
+            h = self.hidden[0](x.unsqueeze(0).expand(self.n_members, -1, -1))
+        else:
+            h = self._first_layer(x)
+        inplace = not torch.is_grad_enabled()  # no graph to keep: reuse the activations
+        for layer in self.hidden[1:]:
+            h = layer(nn.functional.silu(h, inplace=inplace))
+        return self.head(nn.functional.silu(h, inplace=inplace))
+
+    def forward(self, x: torch.Tensor, *, design: bool = False) -> dict[str, torch.Tensor]:
+        """Mixture parameters, each of shape (n, M, K), in physical units (ln MPa^m, ln 1);
+        ``design``: ``x`` is the output of :meth:`design`."""
+        out = self.raw(x, design=design)
         n = x.shape[0]
         out = out.view(self.n_members, n, self.n_components, _N_PAR).permute(1, 0, 2, 3)
         ys, yo = self.y_scale, self.y_offset
@@ -153,6 +173,17 @@ class MixtureNet(nn.Module):
         if self.n_members == 1 and self.n_components == 1:
             return torch.exp(e[0, :, 0])
         return torch.exp(e).sum(-1).mean(0)
+
+    def mean_damage_batched(self, x: torch.Tensor, chunk: int = PREDICT_CHUNK) -> torch.Tensor:
+        """:meth:`mean_damage` of many rows without gradients, shape (n,).
+
+        Evaluated in slices of ``chunk`` rows in inference mode with in-place activations:
+        a slice's activations (chunk x width floats) stay in the CPU caches, where one
+        pass over a million rows at once would stream gigabytes through memory.
+        """
+        with torch.inference_mode():
+            parts = [self.mean_damage(x[i : i + chunk]) for i in range(0, x.shape[0], chunk)]
+            return torch.cat(parts) if len(parts) > 1 else parts[0]
 
 
 def _norm_logpdf(z: torch.Tensor) -> torch.Tensor:

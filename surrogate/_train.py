@@ -237,24 +237,35 @@ def _new_net(model, data: TrainData, warm_start):
     return net
 
 
-def _nll(net, x, yd, yn, per_member: bool):
+def _nll(net, z, yd, yn, per_member: bool):
+    """Mean negative log-likelihood of runs whose design rows (:meth:`MixtureNet.design`)
+    are ``z``."""
     from ._net import mixture_log_prob
 
-    return -mixture_log_prob(net(x), yd, yn, per_member=per_member).mean()
+    return -mixture_log_prob(net(z, design=True), yd, yn, per_member=per_member).mean()
 
 
 def _run(model, net, x, yd, yn, epochs: int, gen, xv=None, ydv=None, ynv=None, bar=None):
-    """Adam with cosine decay; returns (best state, best epoch, history)."""
+    """Adam with cosine decay; returns ((best held-out NLL, best epoch, best state), history).
+
+    With held-out runs ``xv``, the held-out NLL is evaluated every ``max(1, epochs // 50)``
+    epochs and training stops once it has not improved for ``model.patience`` epochs (the
+    best state is the one kept; None: run every epoch).
+    """
     import torch
 
     per_member = model.form == "ensemble"
     opt = torch.optim.Adam(
-        net.parameters(), lr=model.learning_rate, weight_decay=model.weight_decay
+        net.parameters(), lr=model.learning_rate, weight_decay=model.weight_decay, foreach=True
     )
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(epochs, 1))
-    n = x.shape[0]
+    with torch.no_grad():  # the scalers are fixed while training: encode once
+        z = net.design(x)
+        zv = net.design(xv) if xv is not None else None
+    n = z.shape[0]
     bs = min(int(model.batch_size), n)
     every = max(1, epochs // 50)
+    patience = math.inf if model.patience is None else int(model.patience)
     best = (math.inf, epochs, None)
     hist = []
     for ep in range(1, epochs + 1):
@@ -262,21 +273,23 @@ def _run(model, net, x, yd, yn, epochs: int, gen, xv=None, ydv=None, ynv=None, b
         perm = torch.randperm(n, generator=gen)
         for i in range(0, n - bs + 1, bs):
             idx = perm[i : i + bs]
-            loss = _nll(net, x[idx], yd[idx], yn[idx], per_member)
+            loss = _nll(net, z[idx], yd[idx], yn[idx], per_member)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
         sched.step()
         if bar is not None:
             bar.update(1)
-        if xv is not None and (ep % every == 0 or ep == epochs):
+        if zv is not None and (ep % every == 0 or ep == epochs):
             net.eval()
             with torch.no_grad():
-                v = float(_nll(net, xv, ydv, ynv, False))
-                t = float(_nll(net, x, yd, yn, False))
+                v = float(_nll(net, zv, ydv, ynv, False))
+                t = float(_nll(net, z, yd, yn, False))
             hist.append((ep, t, v))
             if v < best[0]:
                 best = (v, ep, {k: w.clone() for k, w in net.state_dict().items()})
+            elif ep - best[1] >= patience:
+                break
     return best, hist
 
 
@@ -357,7 +370,7 @@ def _split_and_refit(model, data, warm_start, tensors, held, before, gen, bar):
     if model.refit:
         net = _new_net(model, data, warm_start)
         if bar is not None:
-            bar.total = epochs + best_epoch
+            bar.total = bar.n + best_epoch
             bar.refresh()
         _run(model, net, x, yd, yn, best_epoch, gen, bar=bar)
     return TrainResult(

@@ -64,6 +64,8 @@ class StressSurrogate:
     hidden : widths of the hidden layers (SiLU).
     n_components, n_members : mixture components; ensemble members.
     epochs : passes over the training runs (Adam, mini-batches, cosine-decayed rate).
+    patience : stop the run on the split once the held-out likelihood has not improved
+        for this many epochs (None: run every epoch); the refit runs the selected count.
     batch_size, learning_rate, weight_decay : optimiser settings.
     validation_fraction : share of design points held out for early stopping and metrics
         (on a warm start: of the points the previous model was not trained on).
@@ -93,6 +95,7 @@ class StressSurrogate:
         n_components: int = 3,
         n_members: int = 5,
         epochs: int = 400,
+        patience: int | None = 60,
         batch_size: int = 256,
         learning_rate: float = 3e-3,
         weight_decay: float = 1e-5,
@@ -106,6 +109,7 @@ class StressSurrogate:
         self.n_components = n_components
         self.n_members = n_members
         self.epochs = epochs
+        self.patience = patience
         self.batch_size = batch_size
         self.learning_rate = learning_rate
         self.weight_decay = weight_decay
@@ -117,7 +121,7 @@ class StressSurrogate:
     # -- parameters ------------------------------------------------------------------------
     def get_params(self) -> dict:
         keys = (
-            "form hidden n_components n_members epochs batch_size learning_rate weight_decay "
+            "form hidden n_components n_members epochs patience batch_size learning_rate weight_decay "
             "validation_fraction refit m random_state"
         ).split()
         return {k: getattr(self, k) for k in keys}
@@ -130,6 +134,8 @@ class StressSurrogate:
         for k in ("n_components", "n_members", "epochs", "batch_size"):
             if int(getattr(self, k)) < 1:
                 raise InputError(f"{k} must be >= 1, got {getattr(self, k)}")
+        if self.patience is not None and int(self.patience) < 1:
+            raise InputError(f"patience must be >= 1 or None, got {self.patience}")
         if not 0.0 <= float(self.validation_fraction) < 1.0:
             raise InputError(
                 f"validation_fraction must be in [0, 1), got {self.validation_fraction}"
@@ -276,17 +282,15 @@ class StressSurrogate:
         return pd.DataFrame({k: v.numpy().astype(np.float64) for k, v in mom.items()})
 
     def predict(self, X):
-        """E[D_p] (MPa^m) at each input: ndarray of shape (n,), or a tensor for a tensor X."""
+        """E[D_p] (MPa^m) at each input: ndarray of shape (n,), or a tensor for a tensor X
+        (with gradients unless grad mode is off, e.g. under ``torch.no_grad()``)."""
         import torch
 
         x, is_t = self._to_tensor(X)
-        if is_t:
+        if is_t and torch.is_grad_enabled():
             return self.net_.mean_damage(x)
-        with torch.no_grad():
-            out = np.empty(x.shape[0])
-            for i in range(0, x.shape[0], _BATCH_EVAL):
-                out[i : i + _BATCH_EVAL] = self.net_.mean_damage(x[i : i + _BATCH_EVAL])
-            return out
+        out = self.net_.mean_damage_batched(x)
+        return out.clone() if is_t else out.numpy().astype(np.float64)
 
     def sample(self, X, rng: np.random.Generator, n: int = 1) -> np.ndarray:
         """``n`` draws of D_p (MPa^m) at each input: ndarray of shape (n_rows, n)."""

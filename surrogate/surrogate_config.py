@@ -25,6 +25,8 @@ class SurrogateConfig:
     hidden : hidden-layer widths.
     n_components, n_members : mixture components; ensemble members.
     epochs, batch_size, learning_rate, weight_decay : training (Adam, cosine decay).
+    patience : epochs without a better held-out likelihood after which the run on the
+        split stops (0: run every epoch).
     validation_fraction : share of design points held out for early stopping and metrics.
     refit : retrain on every point for the selected epoch count.
     seed : ``random_state`` of the model.
@@ -40,6 +42,7 @@ class SurrogateConfig:
     n_components: int = 3
     n_members: int = 5
     epochs: int = 400
+    patience: int = 60
     batch_size: int = 256
     learning_rate: float = 3e-3
     weight_decay: float = 1e-5
@@ -60,6 +63,8 @@ class SurrogateConfig:
         for k in ("n_components", "n_members", "epochs", "batch_size", "gp_max_runs"):
             if int(getattr(self, k)) < 1:
                 raise ConfigError(f"{k} must be >= 1, got {getattr(self, k)}")
+        if int(self.patience) < 0:
+            raise ConfigError(f"patience must be >= 0 (0: off), got {self.patience}")
         if int(self.validation_points) < 0 or int(self.validation_replicates) < 2:
             raise ConfigError(
                 f"need validation_points >= 0 and validation_replicates >= 2, got "
@@ -87,6 +92,7 @@ class SurrogateConfig:
             "gp_max_runs",
         ):
             d.pop(k)
+        d["patience"] = int(self.patience) or None
         return {**d, "random_state": self.seed, "m": float(m)}
 
     @classmethod
@@ -116,6 +122,7 @@ class SurrogateConfig:
             "n_components": (int,),
             "n_members": (int,),
             "epochs": (int,),
+            "patience": (int,),
             "batch_size": (int,),
             "learning_rate": num,
             "weight_decay": num,

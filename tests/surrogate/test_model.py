@@ -164,6 +164,62 @@ def test_folded_first_layer_equals_one_hot_product(model, runs):
         assert_allclose(net.mean_damage(xt).numpy(), mom.damage_mean, rtol=1e-5)
 
 
+def test_training_design_path_equals_the_folded_path(model, runs):
+    """Training's precomputed [scaled x, one-hot] rows give the same outputs as the
+    folded first layer of prediction (and the same explicit product as above)."""
+    from surrogate._inputs import encode_inputs
+
+    net = model.net_
+    x, _ = encode_inputs(runs[model.input_names_].head(50), model.input_names_, model.levels_)
+    xt = torch.from_numpy(x)
+    z = net.design(xt)
+    assert z.shape == (50, 3 + 2 + 2)
+    assert_allclose(z[:, 3:].sum(1).numpy(), 2.0)  # one level of each categorical per row
+    with torch.no_grad():
+        a, b = net(xt), net(z, design=True)
+    for k in a:
+        assert_allclose(a[k].numpy(), b[k].numpy(), rtol=1e-5, atol=1e-5)
+
+
+def test_batched_prediction_equals_one_pass(model, runs):
+    """Slices of the batch path, the DataFrame and the no-grad tensor path agree with
+    one pass of mean_damage; with grad mode on a tensor keeps its gradients."""
+    from surrogate._inputs import encode_inputs
+
+    X = pd.concat([runs[model.input_names_]] * 3, ignore_index=True)  # 576 rows
+    x, _ = encode_inputs(X, model.input_names_, model.levels_)
+    xt = torch.from_numpy(x)
+    with torch.no_grad():
+        ref = model.net_.mean_damage(xt).numpy()
+    assert_allclose(model.net_.mean_damage_batched(xt, chunk=100).numpy(), ref, rtol=1e-6)
+    assert_allclose(model.predict(X), ref, rtol=1e-6)
+    with torch.no_grad():
+        t = model.predict(xt)
+    assert not t.requires_grad and not t.is_inference()
+    assert_allclose(t.numpy(), ref, rtol=1e-6)
+    xg = xt[:5].clone().requires_grad_(True)
+    model.predict(xg).sum().backward()
+    assert torch.isfinite(xg.grad).all() and (xg.grad[:, 0] != 0).any()
+
+
+def test_patience_stops_the_split_run(runs):
+    """With patience the run on the split stops that many epochs after its best one;
+    without it every epoch runs; the refit runs the selected count either way."""
+    kw = dict(hidden=(16,), epochs=200, learning_rate=3e-2, random_state=3)
+    full = StressSurrogate(**kw, patience=None).fit(runs)
+    short = StressSurrogate(**kw, patience=10).fit(runs)
+    assert full.history_[-1][0] == 200
+    assert full.best_epoch_ < 190  # the held-out optimum lies well before the end here
+    last = short.history_[-1][0]
+    assert last < 200 and short.best_epoch_ <= last <= short.best_epoch_ + 10 + 4
+    # same seed: the stopped run is the full run's beginning, its best epoch that prefix's
+    k = len(short.history_)
+    assert_allclose(np.array(short.history_), np.array(full.history_[:k]), rtol=1e-6)
+    assert short.best_epoch_ == min(full.history_[:k], key=lambda h: h[2])[0]
+    with pytest.raises(InputError, match="patience"):
+        StressSurrogate(patience=0).fit(runs)
+
+
 @pytest.mark.slow
 def test_quick_preset_learns_the_physics(quick, tmp_path):
     """1,024 runs of the quick preset: physics trends and a per-lane R^2 on fresh points."""

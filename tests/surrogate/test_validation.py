@@ -81,6 +81,8 @@ def test_config_defaults_and_estimator_params(quick):
     assert cfg.hidden == tuple(quick.extra["surrogate"]["hidden"])
     p = cfg.estimator_params(quick.cycles.m)
     assert p["m"] == 3.0 and p["random_state"] == cfg.seed and "validation_points" not in p
+    assert p["patience"] == cfg.patience > 0
+    assert SurrogateConfig(patience=0).estimator_params(3.0)["patience"] is None  # 0: off
 
 
 @pytest.mark.parametrize(
@@ -94,6 +96,8 @@ def test_config_defaults_and_estimator_params(quick):
         ({"validation_fraction": 1.0}, "validation_fraction"),
         ({"validation_replicates": 1}, "validation_replicates"),
         ({"refit": 1}, "refit must be bool"),
+        ({"patience": -1}, "patience must be >= 0"),
+        ({"patience": 2.0}, "patience must be int"),
     ],
 )
 def test_config_is_strict(table, match):
