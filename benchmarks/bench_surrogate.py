@@ -188,6 +188,9 @@ def main() -> None:
     ap.add_argument("--speeds", type=int, default=64)
     ap.add_argument("--reps", type=int, default=4)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument(
+        "--threads", type=int, default=None, help="torch threads of the prediction timing"
+    )
     ap.add_argument("--skip", default="", help="comma list of: train,throughput,accuracy,speed")
     args = ap.parse_args()
     sc = physics.load_scenario(args.config)
@@ -208,6 +211,10 @@ def main() -> None:
             res["accuracy_model_fit_s"] = time.perf_counter() - t0
         res["model"] = {"form": model.form, "train_runs": model.n_train_runs_}
         if "throughput" not in skip:
+            import torch
+
+            if args.threads is not None:
+                torch.set_num_threads(args.threads)
             res["throughput"] = throughput(model, args.repeat)
         if "accuracy" not in skip:
             res["accuracy"] = accuracy(model, sc, tmp, args.val_points, args.val_replicates)
