@@ -31,16 +31,16 @@ default, the other forms stay available.
 
 Size of the network and of the training set (quick preset; mean z^2 of the mean of ln D_p
 on three fresh validation DOEs of 32, 32 and 64 points x 32 replicates, averaged over
-the six (DOE, lane) values; one seed unless said): on 2,000 runs 128x128 6.2 (two
-DOEs), 128x128x128 5.8; on 8,000 runs 128x128 4.9 (256x256 4.6, 600 epochs 4.7, weight
-decay 1e-4 4.6), 128x128x128 3.7 (seed 1: 4.1), 64x64x64 3.9; on 16,000 runs
+the six (DOE, lane) values; one seed unless said): on 2,000 runs 128x128 5.7,
+128x128x128 5.8, 64x64x64 6.7; on 8,000 runs 128x128 4.9 (256x256 4.6, 600 epochs 4.7,
+weight decay 1e-4 4.6), 128x128x128 3.7 (seed 1: 4.1), 64x64x64 3.9; on 16,000 runs
 128x128x128 2.95, 64x64x64 3.2, 128x128 3.6. The largest errors sit at the smoothest
 roads (ln phi(n0) near -13.5), where the standard error of a 32-replicate mean of ln D_p
 is 0.01-0.02, so the target (mean z^2 <= 2) asks for ln D_p to 1-2 % there. More runs
-is the main lever, a third hidden layer the second; width, epochs and weight decay gain
-nothing beyond the seed-to-seed scatter (about 0.4). The presets use 64x64x64: as
-accurate as 128x128x128 within that scatter, at a quarter of its multiply-adds per
-prediction (half of 128x128's).
+is the main lever (a third hidden layer helps only from about 8,000 runs on); width,
+epochs and weight decay gain nothing beyond the seed-to-seed scatter (about 0.4). The
+presets, at about 2,000 runs, keep 128x128; with 8,000 runs or more, 64x64x64 is as
+accurate as 128x128x128 at a quarter of its multiply-adds per prediction.
 """
 
 from __future__ import annotations
@@ -104,7 +104,7 @@ class StressSurrogate:
         self,
         *,
         form: Literal["gaussian", "mixture", "ensemble"] = "gaussian",
-        hidden: tuple[int, ...] = (64, 64, 64),
+        hidden: tuple[int, ...] = (64, 64),
         n_components: int = 3,
         n_members: int = 5,
         epochs: int = 400,

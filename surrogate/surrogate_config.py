@@ -38,7 +38,7 @@ class SurrogateConfig:
     """
 
     form: Literal["gaussian", "mixture", "ensemble"] = "gaussian"
-    hidden: tuple[int, ...] = (64, 64, 64)
+    hidden: tuple[int, ...] = (64, 64)
     n_components: int = 3
     n_members: int = 5
     epochs: int = 400
