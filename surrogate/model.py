@@ -28,6 +28,19 @@ Gaussian), the ensemble gains at most 0.01 nat per run at five times the cost of
 prediction, and on fresh points the wider Gaussian network was the most accurate of
 the three (mean z^2 3.3 / 3.3 against 4.0 / 5.9 for the ensemble): ``gaussian`` is the
 default, the other forms stay available.
+
+Size of the network and of the training set (quick preset; mean z^2 of the mean of ln D_p
+on three fresh validation DOEs of 32, 32 and 64 points x 32 replicates, averaged over
+the six (DOE, lane) values; one seed unless said): on 2,000 runs 128x128 5.7,
+128x128x128 5.8, 64x64x64 6.7; on 8,000 runs 128x128 4.9 (256x256 4.6, 600 epochs 4.7,
+weight decay 1e-4 4.6), 128x128x128 3.7 (seed 1: 4.1), 64x64x64 3.9; on 16,000 runs
+128x128x128 2.95, 64x64x64 3.2, 128x128 3.6. The largest errors sit at the smoothest
+roads (ln phi(n0) near -13.5), where the standard error of a 32-replicate mean of ln D_p
+is 0.01-0.02, so the target (mean z^2 <= 2) asks for ln D_p to 1-2 % there. More runs
+is the main lever (a third hidden layer helps only from about 8,000 runs on); width,
+epochs and weight decay gain nothing beyond the seed-to-seed scatter (about 0.4). The
+presets, at about 2,000 runs, keep 128x128; with 8,000 runs or more, 64x64x64 is as
+accurate as 128x128x128 at a quarter of its multiply-adds per prediction.
 """
 
 from __future__ import annotations
@@ -64,6 +77,8 @@ class StressSurrogate:
     hidden : widths of the hidden layers (SiLU).
     n_components, n_members : mixture components; ensemble members.
     epochs : passes over the training runs (Adam, mini-batches, cosine-decayed rate).
+    patience : stop the run on the split once the held-out likelihood has not improved
+        for this many epochs (None: run every epoch); the refit runs the selected count.
     batch_size, learning_rate, weight_decay : optimiser settings.
     validation_fraction : share of design points held out for early stopping and metrics
         (on a warm start: of the points the previous model was not trained on).
@@ -93,6 +108,7 @@ class StressSurrogate:
         n_components: int = 3,
         n_members: int = 5,
         epochs: int = 400,
+        patience: int | None = 60,
         batch_size: int = 256,
         learning_rate: float = 3e-3,
         weight_decay: float = 1e-5,
@@ -106,6 +122,7 @@ class StressSurrogate:
         self.n_components = n_components
         self.n_members = n_members
         self.epochs = epochs
+        self.patience = patience
         self.batch_size = batch_size
         self.learning_rate = learning_rate
         self.weight_decay = weight_decay
@@ -117,7 +134,7 @@ class StressSurrogate:
     # -- parameters ------------------------------------------------------------------------
     def get_params(self) -> dict:
         keys = (
-            "form hidden n_components n_members epochs batch_size learning_rate weight_decay "
+            "form hidden n_components n_members epochs patience batch_size learning_rate weight_decay "
             "validation_fraction refit m random_state"
         ).split()
         return {k: getattr(self, k) for k in keys}
@@ -130,6 +147,8 @@ class StressSurrogate:
         for k in ("n_components", "n_members", "epochs", "batch_size"):
             if int(getattr(self, k)) < 1:
                 raise InputError(f"{k} must be >= 1, got {getattr(self, k)}")
+        if self.patience is not None and int(self.patience) < 1:
+            raise InputError(f"patience must be >= 1 or None, got {self.patience}")
         if not 0.0 <= float(self.validation_fraction) < 1.0:
             raise InputError(
                 f"validation_fraction must be in [0, 1), got {self.validation_fraction}"
@@ -276,17 +295,15 @@ class StressSurrogate:
         return pd.DataFrame({k: v.numpy().astype(np.float64) for k, v in mom.items()})
 
     def predict(self, X):
-        """E[D_p] (MPa^m) at each input: ndarray of shape (n,), or a tensor for a tensor X."""
+        """E[D_p] (MPa^m) at each input: ndarray of shape (n,), or a tensor for a tensor X
+        (with gradients unless grad mode is off, e.g. under ``torch.no_grad()``)."""
         import torch
 
         x, is_t = self._to_tensor(X)
-        if is_t:
+        if is_t and torch.is_grad_enabled():
             return self.net_.mean_damage(x)
-        with torch.no_grad():
-            out = np.empty(x.shape[0])
-            for i in range(0, x.shape[0], _BATCH_EVAL):
-                out[i : i + _BATCH_EVAL] = self.net_.mean_damage(x[i : i + _BATCH_EVAL])
-            return out
+        out = self.net_.mean_damage_batched(x)
+        return out.clone() if is_t else out.numpy().astype(np.float64)
 
     def sample(self, X, rng: np.random.Generator, n: int = 1) -> np.ndarray:
         """``n`` draws of D_p (MPa^m) at each input: ndarray of shape (n_rows, n)."""
