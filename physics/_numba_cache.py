@@ -8,6 +8,13 @@ containers and CI sandboxes) every decoration fails with "no locator
 available". :func:`configure` then points numba at a directory in the
 system's temporary directory instead (``NUMBA_CACHE_DIR``), before numba is
 imported, so the kernels still compile and are cached.
+
+:func:`configure` also turns on LLVM's SLP (superword-level parallelism) vectoriser for
+numba (``NUMBA_SLP_VECTORIZE=1``; numba leaves it off by default), unless the user set that
+variable: the RK4 kernel holds four crossings as four-element tuples and relies on it to
+turn their arithmetic into SIMD instructions (``physics/dynamics/_kernel.py``). It changes
+no result: without fast-math flags LLVM neither contracts nor reorders floating-point
+operations, and a vector lane computes exactly what the scalar operation would.
 """
 
 from __future__ import annotations
@@ -31,12 +38,21 @@ def _writable(d: Path) -> bool:
         return False
 
 
+def _enable_slp() -> None:
+    if "NUMBA_SLP_VECTORIZE" in os.environ:  # the user's choice stands
+        return
+    os.environ["NUMBA_SLP_VECTORIZE"] = "1"
+    if "numba" in sys.modules:  # read already: takes effect if nothing was compiled yet
+        sys.modules["numba"].config.SLP_VECTORIZE = 1
+
+
 def configure() -> str | None:
     """Set ``NUMBA_CACHE_DIR`` to a temporary directory if numba would find no writable one.
 
     Returns the directory chosen, or ``None`` when numba's own choice works (or the
-    user set ``NUMBA_CACHE_DIR``).
+    user set ``NUMBA_CACHE_DIR``). Also enables numba's SLP vectoriser (module docstring).
     """
+    _enable_slp()
     if os.environ.get("NUMBA_CACHE_DIR"):
         return None
     if _writable(Path(__file__).resolve().parent / "dynamics" / "__pycache__"):

@@ -38,7 +38,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-KERNEL_TESTS = ("tests/physics/test_independent.py", "tests/physics/test_dynamics.py")
+KERNEL_TESTS = (
+    "tests/physics/test_kernel.py",
+    "tests/physics/test_independent.py",
+    "tests/physics/test_dynamics.py",
+)
 VEHICLE_TESTS = ("tests/physics/test_vehicles.py", "tests/physics/test_independent.py")
 ROAD_TESTS = ("tests/physics/test_road.py", "tests/physics/test_independent.py")
 CYCLE_TESTS = ("tests/physics/test_cycles.py", "tests/physics/test_dynamics.py")
@@ -64,8 +68,8 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "kernel-damping",
         "physics/dynamics/_kernel.py",
-        "dy[nm + k] = -c2[k] * yt[nm + k] - om2[k] * yt[k]",
-        "dy[nm + k] = -om2[k] * yt[k]",
+        "_st(kk, o + nm + k, _sub(_smul(-c2[k], qd), _smul(om2[k], q)))",
+        "_st(kk, o + nm + k, _smul(-om2[k], q))",
         KERNEL_TESTS,
         "bridge modal damping removed (numba kernel)",
     ),
@@ -80,8 +84,8 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "kernel-road-slope",
         "physics/dynamics/_kernel.py",
-        "ct[b, i] * (wbd + v * dr - ud)",
-        "ct[b, i] * (wbd - ud)",
+        "_mul(_ld(ctl, i), _sub(_add(wbd, _ld(vdroad, w)), ud))",
+        "_mul(_ld(ctl, i), _sub(wbd, ud))",
         KERNEL_TESTS,
         "road-slope tyre term v dr/dx removed",
     ),
@@ -96,8 +100,8 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "kernel-convective",
         "physics/dynamics/_kernel.py",
-        "wbd += psi[i, k] * yt[nm + k] + v * dpsi[k] * yt[k]",
-        "wbd += psi[i, k] * yt[nm + k]",
+        "wbd, _add(_mul(ph, _ld(yt, nm + k)), _mul(_ld(vdpsi, w * nm + k), q))",
+        "wbd, _mul(ph, _ld(yt, nm + k))",
         KERNEL_TESTS,
         "convective term v dw/dx of the deck velocity removed",
     ),
@@ -121,16 +125,16 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "kernel-stress-residual",
         "physics/dynamics/_kernel.py",
-        "sig[d] -= p_i * (",
-        "sig[d] -= 0.0 * p_i * (",
+        "_sub(_ld(sig, d), _mul(p_i, _ld(psi, w * ncol + nm + d)))",
+        "_sub(_ld(sig, d), _smul(0.0, _mul(p_i, _ld(psi, w * ncol + nm + d))))",
         KERNEL_TESTS,
         "residual-flexibility correction of the detail stress removed",
     ),
     Mutant(
         "kernel-no-lift-off",
         "physics/dynamics/_kernel.py",
-        "if p_i < 0.0:\n                        p_i = 0.0",
-        "if p_i < -1e300:\n                        p_i = 0.0",
+        "p_i = _clip0(p_i)",
+        "p_i = p_i",
         KERNEL_TESTS,
         "tensile tyre forces allowed (no lift-off)",
     ),

@@ -1,13 +1,31 @@
 """Compiled RK4 kernel of the coupled vehicle–bridge equations (Eq. 1 of Zhang & Yuan 2014).
 
-One call integrates a batch of crossings; ``numba.prange`` spreads them over
-the cores and each crossing runs for its own number of steps with its own
-step, so crossings of different duration waste no work on padding. Per stage
-and wheel the kernel samples the bridge line functions (Hermite in x, stored
-per element as six contiguous coefficient rows), the road grid (cubic Hermite
-with exact slopes), forms the tyre force from the relative displacement and
-velocity, clips it at zero (lift-off), and accumulates modal and vehicle forces.
-All arrays are float64; shapes are documented in :func:`integrate`.
+One call integrates a batch of crossings. The crossings are sorted by their
+number of steps and taken ``LANES`` at a time: the state of a lane group is
+held as structure-of-arrays (``y[dof, lane]``) and every state-dependent
+operation is a loop over the lanes, which LLVM turns into SIMD instructions;
+``numba.prange`` spreads the groups over the cores. Each lane keeps its own
+step and step count (a lane that has finished stops recording; sorting keeps
+the groups' step counts close), so a crossing alone and the same crossing in
+any batch give the same numbers: no operation mixes lanes, and the only terms
+a group adds to a lane are exact zeros.
+
+The wheel positions of a fixed-step crossing are known in advance
+(``x = x0 + v t - x_wheel``), so the bridge line functions (Hermite in x,
+stored per element as six contiguous coefficient rows) and the road grid
+(cubic Hermite with exact slopes) are sampled once per step at the two
+positions RK4 visits (``t + dt/2`` for stages 2 and 3, ``t + dt`` for stage
+4, reused as stage 1 of the next step) instead of at every stage; a wheel
+off the span in every lane of a group is skipped. Per stage the kernel forms
+the tyre forces from the relative displacement and velocity, clips them at
+zero (lift-off), and accumulates modal and vehicle forces; the vehicle
+matrices ``M^-1 K``, ``M^-1 C``, ``M^-1 T^T`` and ``T`` are applied through
+their non-zero pattern (the union over the group's lanes). Sums run in the
+same order as the one-crossing-per-iteration kernel this replaced (issue 12),
+so results agree with it to round-off (stage 4's time ``(n + 1) dt`` instead
+of ``n dt + dt``). No fast-math flags: no contraction into FMA, no
+reassociation. All arrays are float64; shapes are documented in
+:func:`integrate`.
 """
 
 from __future__ import annotations
@@ -15,7 +33,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["integrate", "element_blocks"]
+__all__ = ["integrate", "element_blocks", "LANES"]
+
+#: Crossings integrated together in one SIMD lane group (four float64 in an AVX2 register).
+LANES = 4
 
 
 def element_blocks(lines: np.ndarray) -> np.ndarray:
@@ -40,9 +61,13 @@ def element_blocks(lines: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, inline="always")
-def _road(rg, drg, gx0, gdx, x):
+def _road_weights(gx0, gdx, n, x):
+    """Grid cell ``j`` and cubic-Hermite weights of the road grid (``n`` points) at ``x``.
+
+    Returns ``j`` and the weights of ``r[j], gdx dr[j], r[j+1], gdx dr[j+1]`` in the
+    elevation, then of ``r[j], r[j+1]`` (over ``gdx``) and ``dr[j], dr[j+1]`` in the slope.
+    """
     g = (x - gx0) / gdx
-    n = rg.shape[0]
     j = int(np.floor(g))
     if j < 0:
         j = 0
@@ -55,16 +80,216 @@ def _road(rg, drg, gx0, gdx, x):
         s = 1.0
     s2 = s * s
     s3 = s2 * s
-    r = (
-        (2 * s3 - 3 * s2 + 1) * rg[j]
-        + (s3 - 2 * s2 + s) * gdx * drg[j]
-        + (-2 * s3 + 3 * s2) * rg[j + 1]
-        + (s3 - s2) * gdx * drg[j + 1]
+    return (
+        j,
+        2 * s3 - 3 * s2 + 1,
+        (s3 - 2 * s2 + s) * gdx,
+        -2 * s3 + 3 * s2,
+        (s3 - s2) * gdx,
+        6 * s2 - 6 * s,
+        -6 * s2 + 6 * s,
+        3 * s2 - 4 * s + 1,
+        3 * s2 - 2 * s,
     )
-    dr = ((6 * s2 - 6 * s) * rg[j] + (-6 * s2 + 6 * s) * rg[j + 1]) / gdx + (
-        (3 * s2 - 4 * s + 1) * drg[j] + (3 * s2 - 2 * s) * drg[j + 1]
-    )
+
+
+@njit(cache=True, inline="always")
+def _road(rg, drg, b, trk, gdx, wts):
+    """Road elevation and slope of crossing ``b``'s track ``trk`` (weights from _road_weights)."""
+    j, a0, a1, a2, a3, c0, c1, c2, c3 = wts
+    r0, r1 = rg[b, trk, j], rg[b, trk, j + 1]
+    d0, d1 = drg[b, trk, j], drg[b, trk, j + 1]
+    r = a0 * r0 + a1 * d0 + a2 * r1 + a3 * d1
+    dr = (c0 * r0 + c1 * r1) / gdx + (c2 * d0 + c3 * d1)
     return r, dr
+
+
+# -- four-lane values: a crossing per lane, held as tuples so that they live in registers
+# (numba's arrays may alias one another, which keeps LLVM from vectorising loops over lanes
+# and from holding accumulators in registers; tuples are plain SSA values)
+
+
+@njit(cache=True, inline="always")
+def _ld(a, r):
+    return (a[r, 0], a[r, 1], a[r, 2], a[r, 3])
+
+
+@njit(cache=True, inline="always")
+def _st(a, r, x):
+    a[r, 0] = x[0]
+    a[r, 1] = x[1]
+    a[r, 2] = x[2]
+    a[r, 3] = x[3]
+
+
+@njit(cache=True, inline="always")
+def _add(x, y):
+    return (x[0] + y[0], x[1] + y[1], x[2] + y[2], x[3] + y[3])
+
+
+@njit(cache=True, inline="always")
+def _sub(x, y):
+    return (x[0] - y[0], x[1] - y[1], x[2] - y[2], x[3] - y[3])
+
+
+@njit(cache=True, inline="always")
+def _mul(x, y):
+    return (x[0] * y[0], x[1] * y[1], x[2] * y[2], x[3] * y[3])
+
+
+@njit(cache=True, inline="always")
+def _smul(s, x):
+    return (s * x[0], s * x[1], s * x[2], s * x[3])
+
+
+@njit(cache=True, inline="always")
+def _clip0(x):
+    """Lift-off: a tensile (negative) tyre force is zero; NaN stays NaN."""
+    return (
+        0.0 if x[0] < 0.0 else x[0],
+        0.0 if x[1] < 0.0 else x[1],
+        0.0 if x[2] < 0.0 else x[2],
+        0.0 if x[3] < 0.0 else x[3],
+    )
+
+
+@njit(cache=True, inline="always")
+def _sample(
+    slot, ts, ncol, lanes, n_real, blocks, line_of, le, span, wx, track, speed, x0,
+    rg, drg, gx0, gdx, psi, vdpsi, road, vdroad, anyon, was_on,
+):  # fmt: skip
+    """Line functions and road under every wheel of a lane group at time ``ts[lane]``.
+
+    With ``w = slot * n_wheels + i`` for wheel i, fills ``psi[w * (M + D) + k, lane]``
+    (deck line values of the M modes, then the D details; the first ``ncol`` columns),
+    ``vdpsi[w * M + k, lane]`` (speed times their x-slope), ``road[w, lane]`` /
+    ``vdroad[w, lane]`` (elevation, speed times slope) and ``anyon[w]`` (wheel i on the span
+    in some lane); ``was_on[w, lane]`` says which entries are non-zero. Padding lanes
+    (``lane >= n_real``) are left at zero.
+    """
+    n_el = blocks.shape[2]
+    nw = line_of.shape[1]
+    nm = vdpsi.shape[0] // (3 * nw)
+    mc = psi.shape[0] // (3 * nw)
+    n_grid = rg.shape[2]
+    inv_le = 1.0 / le
+    for i in range(nw):
+        anyon[slot * nw + i] = 0
+    for ln in range(n_real):
+        b = lanes[ln]
+        v = speed[b]
+        x_prev = np.nan
+        wts = _road_weights(gx0[b], gdx, n_grid, 0.0)
+        for i in range(nw):
+            # phase: road
+            w = slot * nw + i
+            xw = x0[b] + v * ts[ln] - wx[b, i]
+            if xw != x_prev:  # the wheels of an axle share their weights
+                wts = _road_weights(gx0[b], gdx, n_grid, xw)
+                x_prev = xw
+            r, dr = _road(rg, drg, b, track[b, i], gdx, wts)
+            road[w, ln] = r
+            vdroad[w, ln] = v * dr
+            # phase: shape
+            if (xw >= 0.0) and (xw <= span):
+                anyon[w] = 1
+                was_on[w, ln] = 1
+                e = int(xw / le)
+                if e > n_el - 1:
+                    e = n_el - 1
+                xi = xw / le - e
+                x2 = xi * xi
+                x3 = x2 * xi
+                h0 = 1 - 3 * x2 + 2 * x3
+                h1 = le * (xi - 2 * x2 + x3)
+                h2 = 3 * x2 - 2 * x3
+                h3 = le * (-x2 + x3)
+                l0 = 1.0 - xi
+                g0 = (-6 * xi + 6 * x2) / le
+                g1 = 1 - 4 * xi + 3 * x2
+                g2 = (6 * xi - 6 * x2) / le
+                g3 = -2 * xi + 3 * x2
+                li = line_of[b, i]
+                for k in range(ncol):
+                    psi[w * mc + k, ln] = (
+                        h0 * blocks[b, li, e, 0, k]
+                        + h1 * blocks[b, li, e, 1, k]
+                        + h2 * blocks[b, li, e, 2, k]
+                        + h3 * blocks[b, li, e, 3, k]
+                        + l0 * blocks[b, li, e, 4, k]
+                        + xi * blocks[b, li, e, 5, k]
+                    )
+                for k in range(nm):
+                    vdpsi[w * nm + k, ln] = v * (
+                        g0 * blocks[b, li, e, 0, k]
+                        + g1 * blocks[b, li, e, 1, k]
+                        + g2 * blocks[b, li, e, 2, k]
+                        + g3 * blocks[b, li, e, 3, k]
+                        + (blocks[b, li, e, 5, k] - blocks[b, li, e, 4, k]) * inv_le
+                    )
+            elif was_on[w, ln]:  # off the span: zero, once
+                was_on[w, ln] = 0
+                for k in range(mc):
+                    psi[w * mc + k, ln] = 0.0
+                for k in range(nm):
+                    vdpsi[w * nm + k, ln] = 0.0
+
+
+@njit(cache=True)
+def _pattern(a, c, lanes, n_real, transpose):
+    """Non-zero pattern (union over the lanes) of one or two stacked matrices, as sweeps.
+
+    Entry (outer o, inner r) is ``a[lane_b, o, r]`` (``a[lane_b, r, o]`` when ``transpose``);
+    ``c`` (same shape as ``a``, or zero-sized) is a second matrix on the same pattern.
+    Returns ``outer, inner`` (P,) ordered by outer then inner, as a dense double loop visits
+    them, and the values ``va, vc`` (P, LANES), zero in padding lanes.
+    """
+    n_o = a.shape[2] if transpose else a.shape[1]
+    n_i = a.shape[1] if transpose else a.shape[2]
+    two = c.shape[0] > 0
+    mask = np.zeros((n_o, n_i), np.bool_)
+    for ln in range(n_real):
+        b = lanes[ln]
+        for o in range(n_o):
+            for r in range(n_i):
+                x = a[b, r, o] if transpose else a[b, o, r]
+                y = 0.0
+                if two:
+                    y = c[b, r, o] if transpose else c[b, o, r]
+                if x != 0.0 or y != 0.0:
+                    mask[o, r] = True
+    npat = 0
+    for o in range(n_o):
+        for r in range(n_i):
+            if mask[o, r]:
+                npat += 1
+    outer = np.empty(npat, np.int64)
+    inner = np.empty(npat, np.int64)
+    va = np.zeros((npat, LANES))
+    vc = np.zeros((npat, LANES))
+    p = 0
+    for o in range(n_o):
+        for r in range(n_i):
+            if mask[o, r]:
+                outer[p] = o
+                inner[p] = r
+                for ln in range(n_real):
+                    b = lanes[ln]
+                    va[p, ln] = a[b, r, o] if transpose else a[b, o, r]
+                    if two:
+                        vc[p, ln] = c[b, r, o] if transpose else c[b, o, r]
+                p += 1
+    return outer, inner, va, vc
+
+
+@njit(cache=True)
+def _lane_rows(a, lanes, n_real):
+    """(B, K) -> (K, LANES): the rows of the group's crossings, padding lanes zero."""
+    out = np.zeros((a.shape[1], LANES))
+    for ln in range(n_real):
+        for k in range(a.shape[1]):
+            out[k, ln] = a[lanes[ln], k]
+    return out
 
 
 @njit(parallel=True, cache=True, nogil=True)
@@ -112,160 +337,217 @@ def integrate(
     skipped when given with a zero leading dimension; ``out_min_force`` (B,).
     """
     nb = blocks.shape[0]
-    n_el = blocks.shape[2]
+    order = np.argsort(n_steps, kind="mergesort")
+    n_groups = (nb + LANES - 1) // LANES
+    for g in prange(n_groups):
+        lanes = np.empty(LANES, np.int64)
+        n_real = min(LANES, nb - g * LANES)
+        for ln in range(LANES):
+            lanes[ln] = order[g * LANES + min(ln, n_real - 1)]
+        _integrate_group(
+            lanes, n_real, dts, n_steps, record_every, omega, zeta, blocks, line_of, le,
+            span, smodal, minv_k, minv_c, minv_tt, tmap, kt, ct, ps, wx, track, speed, x0,
+            y0, rg, drg, gx0, gdx, out_stress, out_force, out_q, out_min_force,
+        )  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def _integrate_group(
+    lanes, n_real, dts, n_steps, record_every, omega, zeta, blocks, line_of, le, span,
+    smodal, minv_k, minv_c, minv_tt, tmap, kt, ct, ps, wx, track, speed, x0, y0, rg, drg,
+    gx0, gdx, out_stress, out_force, out_q, out_min_force,
+):  # fmt: skip
+    """RK4 of the ``n_real`` crossings ``lanes[:n_real]`` side by side (one SIMD lane each)."""
     nw = line_of.shape[1]
     nm = omega.shape[0]
     nd = smodal.shape[0]
     nv = minv_k.shape[1]
+    ncol = nm + nd
+    ny = 2 * nm + 2 * nv
+    iv, ivd = 2 * nm, 2 * nm + nv  # vehicle displacements, velocities in y
     keep_q = out_q.shape[0] > 0
     keep_f = out_force.shape[0] > 0
-    for b in prange(nb):
-        ny = 2 * nm + 2 * nv
-        y = y0[b].copy()
-        yt = np.empty(ny)
-        kk = np.empty((4, ny))
-        psi = np.zeros((nw, nm))
-        pw = np.zeros(nw)
-        sig = np.zeros(nd)
-        ns = n_steps[b]
-        dt = dts[b]
-        v = speed[b]
-        pmin = np.inf
-        om2 = omega * omega
-        c2 = 2.0 * zeta * omega
-        inv_le = 1.0 / le
-        mkt = np.ascontiguousarray(minv_k[b].T)
-        mct = np.ascontiguousarray(minv_c[b].T)
-        mttt = np.ascontiguousarray(minv_tt[b].T)
-        acc = np.empty(nv)
-        dpsi = np.empty(nm)
-        for n in range(ns + 1):
-            t = n * dt
-            for st in range(4):
-                if st == 0:
-                    ts = t
-                    for j in range(ny):
-                        yt[j] = y[j]
-                elif st == 3:
-                    ts = t + dt
-                    for j in range(ny):
-                        yt[j] = y[j] + dt * kk[2, j]
-                else:
-                    ts = t + 0.5 * dt
-                    for j in range(ny):
-                        yt[j] = y[j] + 0.5 * dt * kk[st - 1, j]
-                rec = st == 0 and (n % record_every) == 0
-                dy = kk[st]
-                # bridge: modal damping and stiffness
-                for k in range(nm):
-                    dy[k] = yt[nm + k]
-                    dy[nm + k] = -c2[k] * yt[nm + k] - om2[k] * yt[k]
-                if rec:
-                    for d in range(nd):
-                        s = 0.0
-                        for k in range(nm):
-                            s += smodal[d, k] * yt[k]
-                        sig[d] = s
-                # wheels: road, deck, tyre force with lift-off
-                for i in range(nw):
-                    xw = x0[b] + v * ts - wx[b, i]
-                    r, dr = _road(rg[b, track[b, i]], drg[b, track[b, i]], gx0[b], gdx, xw)
-                    wb = 0.0
-                    wbd = 0.0
-                    on = (xw >= 0.0) and (xw <= span)
-                    if on:
-                        e = int(xw / le)
-                        if e > n_el - 1:
-                            e = n_el - 1
-                        xi = xw / le - e
-                        x2 = xi * xi
-                        x3 = x2 * xi
-                        h0 = 1 - 3 * x2 + 2 * x3
-                        h1 = le * (xi - 2 * x2 + x3)
-                        h2 = 3 * x2 - 2 * x3
-                        h3 = le * (-x2 + x3)
-                        l0 = 1.0 - xi
-                        g0 = (-6 * xi + 6 * x2) / le
-                        g1 = 1 - 4 * xi + 3 * x2
-                        g2 = (6 * xi - 6 * x2) / le
-                        g3 = -2 * xi + 3 * x2
-                        blk = blocks[b, line_of[b, i], e]
-                        # shape values per mode (independent: vectorisable), then reductions
-                        for k in range(nm):
-                            psi[i, k] = (
-                                h0 * blk[0, k]
-                                + h1 * blk[1, k]
-                                + h2 * blk[2, k]
-                                + h3 * blk[3, k]
-                                + l0 * blk[4, k]
-                                + xi * blk[5, k]
-                            )
-                            dpsi[k] = (
-                                g0 * blk[0, k]
-                                + g1 * blk[1, k]
-                                + g2 * blk[2, k]
-                                + g3 * blk[3, k]
-                                + (blk[5, k] - blk[4, k]) * inv_le
-                            )
-                        for k in range(nm):
-                            wb += psi[i, k] * yt[k]
-                            wbd += psi[i, k] * yt[nm + k] + v * dpsi[k] * yt[k]
-                    u = 0.0
-                    ud = 0.0
-                    for j in range(nv):
-                        u += tmap[b, i, j] * yt[2 * nm + j]
-                        ud += tmap[b, i, j] * yt[2 * nm + nv + j]
-                    p_i = ps[b, i] + kt[b, i] * (wb + r - u) + ct[b, i] * (wbd + v * dr - ud)
-                    if p_i < 0.0:
-                        p_i = 0.0
-                    pw[i] = p_i
-                    if on:
-                        for k in range(nm):
-                            dy[nm + k] -= psi[i, k] * p_i
-                        if rec:
-                            for d in range(nd):
-                                kd = nm + d
-                                sig[d] -= p_i * (
-                                    h0 * blk[0, kd]
-                                    + h1 * blk[1, kd]
-                                    + h2 * blk[2, kd]
-                                    + h3 * blk[3, kd]
-                                    + l0 * blk[4, kd]
-                                    + xi * blk[5, kd]
-                                )
-                # vehicle: M^-1 (-K x - C x' + T^T (P - P_s)), as column sweeps (vectorisable)
-                for j in range(nv):
-                    dy[2 * nm + j] = yt[2 * nm + nv + j]
-                    acc[j] = 0.0
-                for m in range(nv):
-                    xm = yt[2 * nm + m]
-                    xdm = yt[2 * nm + nv + m]
-                    for j in range(nv):
-                        acc[j] -= mkt[m, j] * xm + mct[m, j] * xdm
-                for i in range(nw):
-                    f = pw[i] - ps[b, i]
-                    for j in range(nv):
-                        acc[j] += mttt[i, j] * f
-                for j in range(nv):
-                    dy[2 * nm + nv + j] = acc[j]
-                if st == 0:
+    om2 = omega * omega
+    c2 = 2.0 * zeta * omega
+    # per-lane constants (padding lanes repeat the last real one; they never record)
+    lane_c = np.empty((3, LANES))  # dt, dt / 2, dt / 6
+    ns = np.empty(LANES, np.int64)
+    y = np.empty((ny, LANES))
+    for ln in range(LANES):
+        b = lanes[ln]
+        lane_c[0, ln] = dts[b]
+        lane_c[1, ln] = 0.5 * dts[b]
+        lane_c[2, ln] = dts[b] / 6.0
+        ns[ln] = n_steps[b]
+        for j in range(ny):
+            y[j, ln] = y0[b, j]
+    dt = _ld(lane_c, 0)
+    hdt = _ld(lane_c, 1)
+    dt6 = _ld(lane_c, 2)
+    nmax = ns.max()
+    ktl = _lane_rows(kt, lanes, n_real)
+    ctl = _lane_rows(ct, lanes, n_real)
+    psl = _lane_rows(ps, lanes, n_real)
+    # vehicle matrices through their non-zero patterns, visited as the dense sweeps would:
+    # M^-1 K, M^-1 C by DOF m then row j; M^-1 T^T by wheel i then row j; T by wheel then DOF
+    none = np.zeros((0, 0, 0))
+    pm, pr, kv, cv = _pattern(minv_k, minv_c, lanes, n_real, True)
+    tt_c, tt_r, tt_v, _ = _pattern(minv_tt, none, lanes, n_real, True)
+    tm_r, tm_c, tm_v, _ = _pattern(tmap, none, lanes, n_real, False)
+    # wheel i's rows of the T pattern: tm_r is sorted
+    tm_0 = np.zeros(nw + 1, np.int64)
+    for p in range(tm_r.size):
+        tm_0[tm_r[p] + 1] = p + 1
+    for i in range(nw):
+        if tm_0[i + 1] < tm_0[i]:
+            tm_0[i + 1] = tm_0[i]
+    # sampled line functions and road: slots 0/1 the whole-step times (alternating), 2 the half
+    psi = np.zeros((3 * nw * ncol, LANES))
+    vdpsi = np.zeros((3 * nw * nm, LANES))
+    road = np.zeros((3 * nw, LANES))
+    vdroad = np.zeros((3 * nw, LANES))
+    anyon = np.zeros(3 * nw, np.int8)
+    was_on = np.zeros((3 * nw, LANES), np.int8)
+    ts = np.empty(LANES)
+    yt = np.empty((ny, LANES))
+    kk = np.empty((4 * ny, LANES))
+    pw = np.zeros((nw, LANES))
+    sig = np.zeros((nd, LANES))
+    acc = np.empty((nv, LANES))
+    pmin = np.full(LANES, np.inf)
+    zero = (0.0, 0.0, 0.0, 0.0)
+    fc = 0
+    for ln in range(LANES):
+        ts[ln] = 0.0
+    _sample(fc, ts, ncol, lanes, n_real, blocks, line_of, le, span, wx, track, speed, x0,
+            rg, drg, gx0, gdx, psi, vdpsi, road, vdroad, anyon, was_on)  # fmt: skip
+    for n in range(nmax + 1):
+        fn = 1 - fc
+        rec = (n % record_every) == 0
+        for st in range(4):
+            # phase: stage
+            if st == 0:
+                slot = fc
+                for j in range(ny):
+                    _st(yt, j, _ld(y, j))
+            elif st == 3:
+                slot = fn
+                for j in range(ny):
+                    _st(yt, j, _add(_ld(y, j), _mul(dt, _ld(kk, 2 * ny + j))))
+            else:
+                slot = 2
+                if st == 1:  # sample the half-step and next whole-step positions
+                    # phase: road
+                    for ln in range(LANES):
+                        ts[ln] = n * lane_c[0, ln] + lane_c[1, ln]
+                    _sample(2, ts, nm, lanes, n_real, blocks, line_of, le, span, wx, track,
+                            speed, x0, rg, drg, gx0, gdx, psi, vdpsi, road, vdroad, anyon, was_on)  # fmt: skip
+                    for ln in range(LANES):
+                        ts[ln] = (n + 1) * lane_c[0, ln]
+                    _sample(fn, ts, ncol, lanes, n_real, blocks, line_of, le, span, wx, track,
+                            speed, x0, rg, drg, gx0, gdx, psi, vdpsi, road, vdroad, anyon, was_on)  # fmt: skip
+                    # phase: stage
+                for j in range(ny):
+                    _st(yt, j, _add(_ld(y, j), _mul(hdt, _ld(kk, (st - 1) * ny + j))))
+            o = st * ny  # this stage's rows of kk
+            srec = rec and st == 0
+            # phase: modal
+            # bridge: modal damping and stiffness
+            for k in range(nm):
+                q = _ld(yt, k)
+                qd = _ld(yt, nm + k)
+                _st(kk, o + k, qd)
+                _st(kk, o + nm + k, _sub(_smul(-c2[k], qd), _smul(om2[k], q)))
+            if srec:
+                for d in range(nd):
+                    s = zero
+                    for k in range(nm):
+                        s = _add(s, _smul(smodal[d, k], _ld(yt, k)))
+                    _st(sig, d, s)
+            # phase: contact
+            # wheels: deck, road, tyre force with lift-off
+            for i in range(nw):
+                w = slot * nw + i
+                u = zero
+                ud = zero
+                for p in range(tm_0[i], tm_0[i + 1]):
+                    tv = _ld(tm_v, p)
+                    u = _add(u, _mul(tv, _ld(yt, iv + tm_c[p])))
+                    ud = _add(ud, _mul(tv, _ld(yt, ivd + tm_c[p])))
+                wb = zero
+                wbd = zero
+                on = anyon[w] != 0
+                if on:
+                    for k in range(nm):
+                        ph = _ld(psi, w * ncol + k)
+                        q = _ld(yt, k)
+                        wb = _add(wb, _mul(ph, q))
+                        wbd = _add(
+                            wbd, _add(_mul(ph, _ld(yt, nm + k)), _mul(_ld(vdpsi, w * nm + k), q))
+                        )
+                p_i = _add(
+                    _add(_ld(psl, i), _mul(_ld(ktl, i), _sub(_add(wb, _ld(road, w)), u))),
+                    _mul(_ld(ctl, i), _sub(_add(wbd, _ld(vdroad, w)), ud)),
+                )
+                p_i = _clip0(p_i)
+                _st(pw, i, p_i)
+                # phase: scatter
+                if on:
+                    for k in range(nm):
+                        r = o + nm + k
+                        _st(kk, r, _sub(_ld(kk, r), _mul(_ld(psi, w * ncol + k), p_i)))
+                    if srec:
+                        for d in range(nd):
+                            _st(sig, d, _sub(_ld(sig, d), _mul(p_i, _ld(psi, w * ncol + nm + d))))
+                # phase: contact
+            # phase: vehicle
+            # vehicle: M^-1 (-K x - C x' + T^T (P - P_s)), as sparse column sweeps
+            for j in range(nv):
+                _st(kk, o + iv + j, _ld(yt, ivd + j))
+                _st(acc, j, zero)
+            for q in range(pm.size):
+                j = pr[q]
+                m = pm[q]
+                kc = _add(_mul(_ld(kv, q), _ld(yt, iv + m)), _mul(_ld(cv, q), _ld(yt, ivd + m)))
+                _st(acc, j, _sub(_ld(acc, j), kc))
+            for q in range(tt_r.size):
+                j = tt_r[q]
+                i = tt_c[q]
+                _st(acc, j, _add(_ld(acc, j), _mul(_ld(tt_v, q), _sub(_ld(pw, i), _ld(psl, i)))))
+            for j in range(nv):
+                _st(kk, o + ivd + j, _ld(acc, j))
+            # phase: record
+            if st == 0:
+                for ln in range(n_real):
+                    if n > ns[ln]:
+                        continue
+                    b = lanes[ln]
                     for i in range(nw):
-                        if pw[i] < pmin:
-                            pmin = pw[i]
+                        if pw[i, ln] < pmin[ln]:
+                            pmin[ln] = pw[i, ln]
                     if rec:
                         rr = n // record_every
                         for d in range(nd):
-                            out_stress[b, rr, d] = sig[d]
+                            out_stress[b, rr, d] = sig[d, ln]
                         if keep_f:
                             for i in range(nw):
-                                out_force[b, rr, i] = pw[i]
+                                out_force[b, rr, i] = pw[i, ln]
                         if keep_q:
                             for k in range(nm):
-                                out_q[b, rr, k] = y[k]
-                    if n == ns:
-                        break
-            if n == ns:
-                break
-            for j in range(ny):
-                y[j] += dt / 6.0 * (kk[0, j] + 2.0 * kk[1, j] + 2.0 * kk[2, j] + kk[3, j])
-        out_min_force[b] = pmin
+                                out_q[b, rr, k] = y[k, ln]
+                if n == nmax:
+                    break
+        if n == nmax:
+            break
+        # phase: update
+        for j in range(ny):
+            k14 = _add(
+                _add(
+                    _add(_ld(kk, j), _smul(2.0, _ld(kk, ny + j))), _smul(2.0, _ld(kk, 2 * ny + j))
+                ),
+                _ld(kk, 3 * ny + j),
+            )
+            _st(y, j, _add(_ld(y, j), _mul(dt6, k14)))
+        fc = fn
+    for ln in range(n_real):
+        out_min_force[lanes[ln]] = pmin[ln]

@@ -1,0 +1,81 @@
+"""The lane-group RK4 kernel against the kernel it replaced, and its reproducibility.
+
+``data/kernel_reference.npz`` holds crossings integrated by the pre-issue-12 kernel (one
+crossing per thread, shape functions at every stage, dense vehicle matrices; its source is
+``benchmarks/_baseline_kernel.py``, the file is written by ``tools/kernel_reference.py``):
+HS20 and two-axle trucks and a moving force, both lanes, lateral offsets, a bump that
+lifts tyres off. The current kernel sums in the same order; it evaluates stage 4 at
+``(n + 1) dt`` instead of ``n dt + dt``, and measured differences are below 2e-15 of each
+history's peak. The tolerance, 1e-12 of the peak, leaves room for another CPU or libm while
+any change to a term of the equations moves the histories by 1e-6 or more.
+"""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose, assert_array_equal
+
+import physics
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tools"))
+import kernel_reference  # noqa: E402
+
+REL = 1e-12
+
+
+@pytest.fixture(scope="module")
+def crossings():
+    return kernel_reference.run()
+
+
+def test_equals_the_replaced_kernel_to_round_off(crossings):
+    ref = np.load(ROOT / "tests" / "physics" / "data" / "kernel_reference.npz")
+    assert int(ref["n"]) == len(crossings)
+    for k, c in enumerate(crossings):
+        for name, got in (("stress", c.stress), ("force", c.tyre_force), ("modal", c.modal)):
+            want = ref[f"{name}_{k}"]
+            assert got.shape == want.shape, (k, name)
+            assert_allclose(got, want, rtol=0, atol=REL * np.abs(want).max(), err_msg=f"{k} {name}")
+        f_min = float(ref[f"min_force_{k}"])
+        assert c.min_tyre_force_n == pytest.approx(f_min, abs=REL * c.tyre_force.max())
+    assert crossings[1].min_tyre_force_n == 0.0  # the bump case lifts a tyre off
+
+
+def test_a_crossing_alone_equals_it_in_any_lane_group(paper_bridge, hs20):
+    # six crossings: one full group of four, one group padded with two copies
+    rng = np.random.default_rng(7)
+    speeds = rng.uniform(10, 30, 6)
+    roads = [physics.RoadProfile.from_class("good", seed=s) for s in range(6)]
+    batch = physics.simulate_batch(paper_bridge, hs20, roads, speeds, lane=[0, 1, 0, 1, 0, 1])
+    for i in (0, 3, 5):
+        one = physics.simulate(paper_bridge, hs20, roads[i], speeds[i], lane=i % 2)
+        assert_array_equal(batch[i].stress, one.stress)  # bitwise
+        assert_array_equal(batch[i].tyre_force, one.tyre_force)
+        assert batch[i].min_tyre_force_n == one.min_tyre_force_n
+
+
+_CHILD = """
+import hashlib, sys, numpy as np, physics
+c = physics.simulate(physics.GirderBridge(), physics.HS20Truck(),
+                     physics.RoadProfile.from_class("good", seed=3), 17.0)
+print(hashlib.sha256(np.ascontiguousarray(c.stress).tobytes()).hexdigest())
+"""
+
+
+def test_reproducible_across_processes():
+    import hashlib
+
+    c = physics.simulate(
+        physics.GirderBridge(), physics.HS20Truck(), physics.RoadProfile.from_class("good", seed=3),
+        17.0,
+    )  # fmt: skip
+    here = hashlib.sha256(np.ascontiguousarray(c.stress).tobytes()).hexdigest()
+    out = subprocess.run(
+        [sys.executable, "-c", _CHILD], capture_output=True, text=True, check=True, cwd=ROOT,
+        env={**__import__("os").environ, "PYTHONPATH": str(ROOT)},
+    )  # fmt: skip
+    assert out.stdout.strip() == here
