@@ -94,11 +94,11 @@ def _road_weights(gx0, gdx, n, x):
 
 
 @njit(cache=True, inline="always")
-def _road(rg, drg, b, trk, gdx, wts):
-    """Road elevation and slope of crossing ``b``'s track ``trk`` (weights from _road_weights)."""
+def _road(rflat, dflat, row, gdx, wts):
+    """Road elevation and slope on grid row ``row`` (weights from :func:`_road_weights`)."""
     j, a0, a1, a2, a3, c0, c1, c2, c3 = wts
-    r0, r1 = rg[b, trk, j], rg[b, trk, j + 1]
-    d0, d1 = drg[b, trk, j], drg[b, trk, j + 1]
+    r0, r1 = rflat[row, j], rflat[row, j + 1]
+    d0, d1 = dflat[row, j], dflat[row, j + 1]
     r = a0 * r0 + a1 * d0 + a2 * r1 + a3 * d1
     dr = (c0 * r0 + c1 * r1) / gdx + (c2 * d0 + c3 * d1)
     return r, dr
@@ -155,11 +155,15 @@ def _clip0(x):
 
 @njit(cache=True, inline="always")
 def _sample(
-    slot, ts, ncol, lanes, n_real, blocks, line_of, le, span, wx, track, speed, x0,
-    rg, drg, gx0, gdx, psi, vdpsi, road, vdroad, anyon, was_on,
+    slot, ts, ncol, n_real, lane_f, wxl, trkl, blk0, n_el, le, span, bflat, rflat, dflat,
+    gdx, psi, vdpsi, road, vdroad, anyon, was_on,
 ):  # fmt: skip
     """Line functions and road under every wheel of a lane group at time ``ts[lane]``.
 
+    ``lane_f`` rows: x0, speed, road grid start of each lane; ``wxl, trkl`` (W, LANES) the
+    wheels' distances behind the front axle and their road rows in ``rflat, dflat`` (the
+    road grids as (B * 2, G)); ``blk0`` (W, LANES) the first row of the wheel's line in
+    ``bflat`` (the element blocks as (B * L * n_el * 6, M + D)).
     With ``w = slot * n_wheels + i`` for wheel i, fills ``psi[w * (M + D) + k, lane]``
     (deck line values of the M modes, then the D details; the first ``ncol`` columns),
     ``vdpsi[w * M + k, lane]`` (speed times their x-slope), ``road[w, lane]`` /
@@ -167,27 +171,27 @@ def _sample(
     in some lane); ``was_on[w, lane]`` says which entries are non-zero. Padding lanes
     (``lane >= n_real``) are left at zero.
     """
-    n_el = blocks.shape[2]
-    nw = line_of.shape[1]
+    nw = wxl.shape[0]
     nm = vdpsi.shape[0] // (3 * nw)
     mc = psi.shape[0] // (3 * nw)
-    n_grid = rg.shape[2]
+    n_grid = rflat.shape[1]
     inv_le = 1.0 / le
     for i in range(nw):
         anyon[slot * nw + i] = 0
     for ln in range(n_real):
-        b = lanes[ln]
-        v = speed[b]
+        v = lane_f[1, ln]
+        xf = lane_f[0, ln] + v * ts[ln]
+        gx0 = lane_f[2, ln]
         x_prev = np.nan
-        wts = _road_weights(gx0[b], gdx, n_grid, 0.0)
+        wts = _road_weights(gx0, gdx, n_grid, 0.0)
         for i in range(nw):
             # phase: road
             w = slot * nw + i
-            xw = x0[b] + v * ts[ln] - wx[b, i]
+            xw = xf - wxl[i, ln]
             if xw != x_prev:  # the wheels of an axle share their weights
-                wts = _road_weights(gx0[b], gdx, n_grid, xw)
+                wts = _road_weights(gx0, gdx, n_grid, xw)
                 x_prev = xw
-            r, dr = _road(rg, drg, b, track[b, i], gdx, wts)
+            r, dr = _road(rflat, dflat, trkl[i, ln], gdx, wts)
             road[w, ln] = r
             vdroad[w, ln] = v * dr
             # phase: shape
@@ -209,23 +213,23 @@ def _sample(
                 g1 = 1 - 4 * xi + 3 * x2
                 g2 = (6 * xi - 6 * x2) / le
                 g3 = -2 * xi + 3 * x2
-                li = line_of[b, i]
+                rb = blk0[i, ln] + 6 * e
                 for k in range(ncol):
                     psi[w * mc + k, ln] = (
-                        h0 * blocks[b, li, e, 0, k]
-                        + h1 * blocks[b, li, e, 1, k]
-                        + h2 * blocks[b, li, e, 2, k]
-                        + h3 * blocks[b, li, e, 3, k]
-                        + l0 * blocks[b, li, e, 4, k]
-                        + xi * blocks[b, li, e, 5, k]
+                        h0 * bflat[rb, k]
+                        + h1 * bflat[rb + 1, k]
+                        + h2 * bflat[rb + 2, k]
+                        + h3 * bflat[rb + 3, k]
+                        + l0 * bflat[rb + 4, k]
+                        + xi * bflat[rb + 5, k]
                     )
                 for k in range(nm):
                     vdpsi[w * nm + k, ln] = v * (
-                        g0 * blocks[b, li, e, 0, k]
-                        + g1 * blocks[b, li, e, 1, k]
-                        + g2 * blocks[b, li, e, 2, k]
-                        + g3 * blocks[b, li, e, 3, k]
-                        + (blocks[b, li, e, 5, k] - blocks[b, li, e, 4, k]) * inv_le
+                        g0 * bflat[rb, k]
+                        + g1 * bflat[rb + 1, k]
+                        + g2 * bflat[rb + 2, k]
+                        + g3 * bflat[rb + 3, k]
+                        + (bflat[rb + 5, k] - bflat[rb + 4, k]) * inv_le
                     )
             elif was_on[w, ln]:  # off the span: zero, once
                 was_on[w, ln] = 0
@@ -416,11 +420,29 @@ def _integrate_group(
     acc = np.empty((nv, LANES))
     pmin = np.full(LANES, np.inf)
     zero = (0.0, 0.0, 0.0, 0.0)
+    # per-lane tables of the sampling, and flat views of the blocks and road grids
+    n_lines, n_el = blocks.shape[1], blocks.shape[2]
+    bflat = blocks.reshape(blocks.shape[0] * n_lines * n_el * 6, ncol)
+    rflat = rg.reshape(rg.shape[0] * 2, rg.shape[2])
+    dflat = drg.reshape(drg.shape[0] * 2, drg.shape[2])
+    lane_f = np.zeros((3, LANES))
+    wxl = np.zeros((nw, LANES))
+    trkl = np.zeros((nw, LANES), np.int64)
+    blk0 = np.zeros((nw, LANES), np.int64)
+    for ln in range(n_real):
+        b = lanes[ln]
+        lane_f[0, ln] = x0[b]
+        lane_f[1, ln] = speed[b]
+        lane_f[2, ln] = gx0[b]
+        for i in range(nw):
+            wxl[i, ln] = wx[b, i]
+            trkl[i, ln] = 2 * b + track[b, i]
+            blk0[i, ln] = (b * n_lines + line_of[b, i]) * n_el * 6
     fc = 0
     for ln in range(LANES):
         ts[ln] = 0.0
-    _sample(fc, ts, ncol, lanes, n_real, blocks, line_of, le, span, wx, track, speed, x0,
-            rg, drg, gx0, gdx, psi, vdpsi, road, vdroad, anyon, was_on)  # fmt: skip
+    _sample(fc, ts, ncol, n_real, lane_f, wxl, trkl, blk0, n_el, le, span, bflat, rflat,
+            dflat, gdx, psi, vdpsi, road, vdroad, anyon, was_on)  # fmt: skip
     for n in range(nmax + 1):
         fn = 1 - fc
         rec = (n % record_every) == 0
@@ -440,12 +462,12 @@ def _integrate_group(
                     # phase: road
                     for ln in range(LANES):
                         ts[ln] = n * lane_c[0, ln] + lane_c[1, ln]
-                    _sample(2, ts, nm, lanes, n_real, blocks, line_of, le, span, wx, track,
-                            speed, x0, rg, drg, gx0, gdx, psi, vdpsi, road, vdroad, anyon, was_on)  # fmt: skip
+                    _sample(2, ts, nm, n_real, lane_f, wxl, trkl, blk0, n_el, le, span, bflat,
+                            rflat, dflat, gdx, psi, vdpsi, road, vdroad, anyon, was_on)  # fmt: skip
                     for ln in range(LANES):
                         ts[ln] = (n + 1) * lane_c[0, ln]
-                    _sample(fn, ts, ncol, lanes, n_real, blocks, line_of, le, span, wx, track,
-                            speed, x0, rg, drg, gx0, gdx, psi, vdpsi, road, vdroad, anyon, was_on)  # fmt: skip
+                    _sample(fn, ts, ncol, n_real, lane_f, wxl, trkl, blk0, n_el, le, span, bflat,
+                            rflat, dflat, gdx, psi, vdpsi, road, vdroad, anyon, was_on)  # fmt: skip
                     # phase: stage
                 for j in range(ny):
                     _st(yt, j, _add(_ld(y, j), _mul(hdt, _ld(kk, (st - 1) * ny + j))))

@@ -567,16 +567,11 @@ def run_group(
 
 
 def _group_steps(bridge, prep: PreparedBatch, idx: list[int], dt: np.ndarray) -> np.ndarray:
-    """RK4 steps of each crossing: approach, span and vehicle length at its speed, plus the tail."""
-    opts = prep.opts
-    durations = np.array(
-        [
-            (opts.approach_m + bridge.span_m + prep.vehicles[i].length_m) / prep.speeds[i]
-            + opts.tail_s
-            for i in idx
-        ]
-    )
-    return np.ceil(durations / dt - 1e-9).astype(np.int64)
+    """RK4 steps of each crossing: approach, span and vehicle length at its speed, plus the tail.
+
+    Counted once by :func:`prepare_batch` (``prep.n_steps``).
+    """
+    return np.ascontiguousarray(prep.n_steps[np.asarray(idx, dtype=np.int64)], dtype=np.int64)
 
 
 def _wheel_line_blocks(
@@ -649,13 +644,18 @@ def _road_block(
     opts, span = prep.opts, bridge.span_m
     nm = bridge.modal.n_modes
     v0 = prep.vehicles[idx[0]]
-    nb, nv, nw = len(idx), v0.n_dof, v0.n_wheels
-    margins = [max(ROAD_MARGIN_M, prep.vehicles[i].length_m + 5.0) for i in idx]
+    nb, nv = len(idx), v0.n_dof
+    lengths: dict[int, float] = {}
+    for i in idx:
+        v = prep.vehicles[i]
+        if id(v) not in lengths:
+            lengths[id(v)] = v.length_m
+    margins = [max(ROAD_MARGIN_M, lengths[id(prep.vehicles[i])] + 5.0) for i in idx]
     n_grid = max(
         int(np.ceil((opts.approach_m + span + 2 * mg) / opts.road_dx_m)) + 2 for mg in margins
     )
     rg = np.empty((nb, 2, n_grid))
-    drg = np.zeros((nb, 2, n_grid))
+    drg = np.empty((nb, 2, n_grid))
     gx0 = np.empty(nb)
     y0 = np.zeros((nb, 2 * nm + 2 * nv))
     for k, i in enumerate(idx):
@@ -671,14 +671,16 @@ def _road_block(
         m_k = real.x_m.size
         rg[k, :, :m_k], drg[k, :, :m_k] = real.r, real.dr
         rg[k, :, m_k:] = real.r[:, -1:]  # beyond its own end a road stays level
+        drg[k, :, m_k:] = 0.0
         gx0[k] = real.x_m[0]
         if nv:
-            r_start = np.array(
-                [
-                    np.interp(x0[k] - v.wheel_x_m[w], real.x_m, real.r[v.wheel_track[w]])
-                    for w in range(nw)
-                ]
-            )
+            # the road under each wheel at the start (np.interp point by point, one call a track)
+            xs = x0[k] - v.wheel_x_m
+            r_start = np.empty(v.n_wheels)
+            for trk in (0, 1):
+                on = v.wheel_track == trk
+                if on.any():
+                    r_start[on] = np.interp(xs[on], real.x_m, real.r[trk])
             y0[k, 2 * nm : 2 * nm + nv] = v.equilibrium_on(r_start)
     return rg, drg, gx0, y0
 
