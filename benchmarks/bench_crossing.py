@@ -8,6 +8,10 @@ rainflow / S_re post-processing; plus a batch of 256 crossings (random speeds
 10–30 m/s, independent good roads) for throughput, through ``simulate_batch``
 (histories kept) and ``simulate_summaries`` (compiled rainflow, no histories),
 with the peak Python-heap memory (tracemalloc) of each.
+The summaries batch is also run with the pre-issue-12 kernel
+(``benchmarks/_baseline_kernel.py``: one crossing per thread, shape functions at every
+stage, dense vehicle matrices) swapped in, alternating with the current one on the same
+inputs, so the ratios (whole batch, and the compiled integration alone) come from one run.
 "One crossing" is what a user needs for one S_re: set-up, integration and
 rainflow / S_re together; its parts are also given separately (set-up is the
 total less the other two). The first call's numba compilation (or cache load) is reported separately.
@@ -16,8 +20,11 @@ total less the other two). The first call's numba compilation (or cache load) is
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -43,10 +50,65 @@ def _spread(ts) -> str:
     return f"{np.median(ts):.4g} [{np.min(ts):.4g}, {np.max(ts):.4g}]"
 
 
+@contextlib.contextmanager
+def _kernel_swapped(integrate, seconds: list[float]):
+    """Run the solver with ``integrate`` as its kernel, appending each call's wall time."""
+
+    def timed(*a):
+        t = time.perf_counter()
+        integrate(*a)
+        seconds.append(time.perf_counter() - t)
+
+    orig = solver._integrator
+    solver._integrator = lambda opts: timed
+    try:
+        yield
+    finally:
+        solver._integrator = orig
+
+
+def compare_kernels(bridge, truck, roads, speeds, repeats: int) -> dict:
+    """Summaries of the batch with the current and the baseline kernel, alternating."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import _baseline_kernel
+
+    from physics.dynamics import _kernel
+
+    kernels = {"new": _kernel.integrate, "baseline": _baseline_kernel.integrate}
+    wall: dict[str, list[float]] = {k: [] for k in kernels}
+    integ: dict[str, list[float]] = {k: [] for k in kernels}
+    n = len(speeds)
+    res = {}
+    for k, f in kernels.items():  # compile or load the caches, and check agreement
+        with _kernel_swapped(f, []):
+            res[k] = physics.simulate_summaries(bridge, truck, roads, speeds, chunk_size=n)
+    s_new, s_old = res["new"]["s_re_mpa"].to_numpy(), res["baseline"]["s_re_mpa"].to_numpy()
+    for _ in range(repeats):
+        for k, f in kernels.items():
+            with _kernel_swapped(f, integ[k]):
+                t = time.perf_counter()
+                physics.simulate_summaries(bridge, truck, roads, speeds, chunk_size=n)
+                wall[k].append(time.perf_counter() - t)
+    w = {k: np.array(v) for k, v in wall.items()}
+    ig = {k: np.array(v) for k, v in integ.items()}
+    return {
+        "summaries_new_crossings_per_s median [min, max]": _spread(n / w["new"]),
+        "summaries_baseline_crossings_per_s median [min, max]": _spread(n / w["baseline"]),
+        "summaries_new_crossings_per_s": float(np.median(n / w["new"])),
+        "summaries_ratio_new_to_baseline": float(np.median(w["baseline"] / w["new"])),
+        "integration_new_crossings_per_s": float(np.median(n / ig["new"])),
+        "integration_baseline_crossings_per_s": float(np.median(n / ig["baseline"])),
+        "integration_ratio_new_to_baseline": float(np.median(ig["baseline"] / ig["new"])),
+        "set_up_and_rainflow_s (new, per batch)": float(np.median(w["new"] - ig["new"])),
+        "s_re_max_rel_diff_new_vs_baseline": float(np.max(np.abs(s_new - s_old) / s_old)),
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=15)
     ap.add_argument("--batch", type=int, default=256)
+    ap.add_argument("--kernel-repeats", type=int, default=7)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
@@ -109,6 +171,7 @@ def main() -> None:
 
     summ_ts = _times(run_summaries, 5)
     summ_t = float(np.median(summ_ts))
+    kernels = compare_kernels(bridge, truck, roads, speeds, args.kernel_repeats)
     import tracemalloc
 
     tracemalloc.start()
@@ -141,6 +204,8 @@ def main() -> None:
         "peak_memory_summaries_mb": peak_summ / 2**20,
         "ratio_batch_to_scalar_per_crossing": med["total"] / (batch_t / args.batch),
         "s_re_mpa": c.s_re,
+        **kernels,
+        "load_average_1_5_15_min": " ".join(f"{x:.2f}" for x in __import__("os").getloadavg()),
     }
     if args.json:
         print(json.dumps(out, indent=2))
@@ -151,6 +216,15 @@ def main() -> None:
         print(
             f"\none crossing: {med['total'] * 1e3:.1f} ms (target < {target * 1e3:.0f} ms): "
             f"{'OK' if med['total'] < target else 'MISSED'}"
+        )
+        rate, ratio = (
+            kernels["summaries_new_crossings_per_s"],
+            kernels["integration_ratio_new_to_baseline"],
+        )
+        print(
+            f"batch of {args.batch}, histories not kept: {rate:.0f} crossings/s (target >= 1000): "
+            f"{'OK' if rate >= 1000 else 'MISSED'}; integration {ratio:.2f}x the baseline kernel "
+            f"(target >= 3): {'OK' if ratio >= 3 else 'MISSED'}"
         )
 
 

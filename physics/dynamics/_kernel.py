@@ -153,92 +153,6 @@ def _clip0(x):
     )
 
 
-@njit(cache=True, inline="always")
-def _sample(
-    slot, ts, ncol, n_real, lane_f, wxl, trkl, blk0, n_el, le, span, bflat, rflat, dflat,
-    gdx, psi, vdpsi, road, vdroad, anyon, was_on,
-):  # fmt: skip
-    """Line functions and road under every wheel of a lane group at time ``ts[lane]``.
-
-    ``lane_f`` rows: x0, speed, road grid start of each lane; ``wxl, trkl`` (W, LANES) the
-    wheels' distances behind the front axle and their road rows in ``rflat, dflat`` (the
-    road grids as (B * 2, G)); ``blk0`` (W, LANES) the first row of the wheel's line in
-    ``bflat`` (the element blocks as (B * L * n_el * 6, M + D)).
-    With ``w = slot * n_wheels + i`` for wheel i, fills ``psi[w * (M + D) + k, lane]``
-    (deck line values of the M modes, then the D details; the first ``ncol`` columns),
-    ``vdpsi[w * M + k, lane]`` (speed times their x-slope), ``road[w, lane]`` /
-    ``vdroad[w, lane]`` (elevation, speed times slope) and ``anyon[w]`` (wheel i on the span
-    in some lane); ``was_on[w, lane]`` says which entries are non-zero. Padding lanes
-    (``lane >= n_real``) are left at zero.
-    """
-    nw = wxl.shape[0]
-    nm = vdpsi.shape[0] // (3 * nw)
-    mc = psi.shape[0] // (3 * nw)
-    n_grid = rflat.shape[1]
-    inv_le = 1.0 / le
-    for i in range(nw):
-        anyon[slot * nw + i] = 0
-    for ln in range(n_real):
-        v = lane_f[1, ln]
-        xf = lane_f[0, ln] + v * ts[ln]
-        gx0 = lane_f[2, ln]
-        x_prev = np.nan
-        wts = _road_weights(gx0, gdx, n_grid, 0.0)
-        for i in range(nw):
-            # phase: road
-            w = slot * nw + i
-            xw = xf - wxl[i, ln]
-            if xw != x_prev:  # the wheels of an axle share their weights
-                wts = _road_weights(gx0, gdx, n_grid, xw)
-                x_prev = xw
-            r, dr = _road(rflat, dflat, trkl[i, ln], gdx, wts)
-            road[w, ln] = r
-            vdroad[w, ln] = v * dr
-            # phase: shape
-            if (xw >= 0.0) and (xw <= span):
-                anyon[w] = 1
-                was_on[w, ln] = 1
-                e = int(xw / le)
-                if e > n_el - 1:
-                    e = n_el - 1
-                xi = xw / le - e
-                x2 = xi * xi
-                x3 = x2 * xi
-                h0 = 1 - 3 * x2 + 2 * x3
-                h1 = le * (xi - 2 * x2 + x3)
-                h2 = 3 * x2 - 2 * x3
-                h3 = le * (-x2 + x3)
-                l0 = 1.0 - xi
-                g0 = (-6 * xi + 6 * x2) / le
-                g1 = 1 - 4 * xi + 3 * x2
-                g2 = (6 * xi - 6 * x2) / le
-                g3 = -2 * xi + 3 * x2
-                rb = blk0[i, ln] + 6 * e
-                for k in range(ncol):
-                    psi[w * mc + k, ln] = (
-                        h0 * bflat[rb, k]
-                        + h1 * bflat[rb + 1, k]
-                        + h2 * bflat[rb + 2, k]
-                        + h3 * bflat[rb + 3, k]
-                        + l0 * bflat[rb + 4, k]
-                        + xi * bflat[rb + 5, k]
-                    )
-                for k in range(nm):
-                    vdpsi[w * nm + k, ln] = v * (
-                        g0 * bflat[rb, k]
-                        + g1 * bflat[rb + 1, k]
-                        + g2 * bflat[rb + 2, k]
-                        + g3 * bflat[rb + 3, k]
-                        + (bflat[rb + 5, k] - bflat[rb + 4, k]) * inv_le
-                    )
-            elif was_on[w, ln]:  # off the span: zero, once
-                was_on[w, ln] = 0
-                for k in range(mc):
-                    psi[w * mc + k, ln] = 0.0
-                for k in range(nm):
-                    vdpsi[w * nm + k, ln] = 0.0
-
-
 @njit(cache=True)
 def _pattern(a, c, lanes, n_real, transpose):
     """Non-zero pattern (union over the lanes) of one or two stacked matrices, as sweeps.
@@ -439,14 +353,95 @@ def _integrate_group(
             trkl[i, ln] = 2 * b + track[b, i]
             blk0[i, ln] = (b * n_lines + line_of[b, i]) * n_el * 6
     fc = 0
-    for ln in range(LANES):
-        ts[ln] = 0.0
-    _sample(fc, ts, ncol, n_real, lane_f, wxl, trkl, blk0, n_el, le, span, bflat, rflat,
-            dflat, gdx, psi, vdpsi, road, vdroad, anyon, was_on)  # fmt: skip
+    n_grid = rflat.shape[1]
+    inv_le = 1.0 / le
     for n in range(nmax + 1):
         fn = 1 - fc
         rec = (n % record_every) == 0
         for st in range(4):
+            # phase: road
+            # Line functions and road under the wheels (written here, not called: passing
+            # arrays to a function costs reference counts): the first whole-step time
+            # before stage 1, then the half-step and next whole-step times before stage 2.
+            # Rows w = slot * W + i: psi[w * (M + D) + k] deck line values of the M modes,
+            # then the D details; vdpsi[w * M + k] speed times their x-slope; road / vdroad
+            # elevation and speed times slope; anyon[w] wheel i on the span in some lane;
+            # was_on[w, lane] entries that are non-zero. Padding lanes stay zero.
+            n_jobs = (1 if n == 0 else 0) if st == 0 else (2 if st == 1 else 0)
+            for job in range(n_jobs):
+                if st == 0:
+                    sl, nc = fc, ncol
+                    for ln in range(LANES):
+                        ts[ln] = 0.0
+                elif job == 0:
+                    sl, nc = 2, nm
+                    for ln in range(LANES):
+                        ts[ln] = n * lane_c[0, ln] + lane_c[1, ln]
+                else:
+                    sl, nc = fn, ncol
+                    for ln in range(LANES):
+                        ts[ln] = (n + 1) * lane_c[0, ln]
+                for i in range(nw):
+                    anyon[sl * nw + i] = 0
+                for ln in range(n_real):
+                    v = lane_f[1, ln]
+                    xf = lane_f[0, ln] + v * ts[ln]
+                    gx0_l = lane_f[2, ln]
+                    x_prev = np.nan
+                    wts = _road_weights(gx0_l, gdx, n_grid, 0.0)
+                    for i in range(nw):
+                        w = sl * nw + i
+                        xw = xf - wxl[i, ln]
+                        if xw != x_prev:  # the wheels of an axle share their weights
+                            wts = _road_weights(gx0_l, gdx, n_grid, xw)
+                            x_prev = xw
+                        r, dr = _road(rflat, dflat, trkl[i, ln], gdx, wts)
+                        road[w, ln] = r
+                        vdroad[w, ln] = v * dr
+                        # phase: shape
+                        if (xw >= 0.0) and (xw <= span):
+                            anyon[w] = 1
+                            was_on[w, ln] = 1
+                            e = int(xw / le)
+                            if e > n_el - 1:
+                                e = n_el - 1
+                            xi = xw / le - e
+                            x2 = xi * xi
+                            x3 = x2 * xi
+                            h0 = 1 - 3 * x2 + 2 * x3
+                            h1 = le * (xi - 2 * x2 + x3)
+                            h2 = 3 * x2 - 2 * x3
+                            h3 = le * (-x2 + x3)
+                            l0 = 1.0 - xi
+                            g0 = (-6 * xi + 6 * x2) / le
+                            g1 = 1 - 4 * xi + 3 * x2
+                            g2 = (6 * xi - 6 * x2) / le
+                            g3 = -2 * xi + 3 * x2
+                            rb = blk0[i, ln] + 6 * e
+                            for k in range(nc):
+                                psi[w * ncol + k, ln] = (
+                                    h0 * bflat[rb, k]
+                                    + h1 * bflat[rb + 1, k]
+                                    + h2 * bflat[rb + 2, k]
+                                    + h3 * bflat[rb + 3, k]
+                                    + l0 * bflat[rb + 4, k]
+                                    + xi * bflat[rb + 5, k]
+                                )
+                            for k in range(nm):
+                                vdpsi[w * nm + k, ln] = v * (
+                                    g0 * bflat[rb, k]
+                                    + g1 * bflat[rb + 1, k]
+                                    + g2 * bflat[rb + 2, k]
+                                    + g3 * bflat[rb + 3, k]
+                                    + (bflat[rb + 5, k] - bflat[rb + 4, k]) * inv_le
+                                )
+                        elif was_on[w, ln]:  # off the span: zero, once
+                            was_on[w, ln] = 0
+                            for k in range(ncol):
+                                psi[w * ncol + k, ln] = 0.0
+                            for k in range(nm):
+                                vdpsi[w * nm + k, ln] = 0.0
+                        # phase: road
             # phase: stage
             if st == 0:
                 slot = fc
@@ -458,17 +453,6 @@ def _integrate_group(
                     _st(yt, j, _add(_ld(y, j), _mul(dt, _ld(kk, 2 * ny + j))))
             else:
                 slot = 2
-                if st == 1:  # sample the half-step and next whole-step positions
-                    # phase: road
-                    for ln in range(LANES):
-                        ts[ln] = n * lane_c[0, ln] + lane_c[1, ln]
-                    _sample(2, ts, nm, n_real, lane_f, wxl, trkl, blk0, n_el, le, span, bflat,
-                            rflat, dflat, gdx, psi, vdpsi, road, vdroad, anyon, was_on)  # fmt: skip
-                    for ln in range(LANES):
-                        ts[ln] = (n + 1) * lane_c[0, ln]
-                    _sample(fn, ts, ncol, n_real, lane_f, wxl, trkl, blk0, n_el, le, span, bflat,
-                            rflat, dflat, gdx, psi, vdpsi, road, vdroad, anyon, was_on)  # fmt: skip
-                    # phase: stage
                 for j in range(ny):
                     _st(yt, j, _add(_ld(y, j), _mul(hdt, _ld(kk, (st - 1) * ny + j))))
             o = st * ny  # this stage's rows of kk
