@@ -12,7 +12,10 @@ Path time series, Newmark average acceleration, dt = 1 ms (1500 steps),
 ``analyze(1)`` in a Python loop reading the midspan displacement — the usual
 way it is driven. BridgeLife: :class:`physics.Beam` with the same mesh, modes
 to 200 Hz (at least 10) with the static correction, RK4 at its automatic step,
-one crossing alone and per crossing in a batch of 64.
+one crossing alone and per crossing in a batch of 64; and, for a comparison at equal or
+better accuracy, BridgeLife with ``--few-modes`` modes (default 3: its automatic step
+follows the highest mode kept, and the static correction keeps the midspan response within
+about 1e-4 of the closed form, still well below OpenSees's error).
 
 Both sides are timed with set-up (model build: OpenSees nodes, elements and
 load patterns; BridgeLife FE assembly and modal reduction, plus the crossing)
@@ -148,9 +151,9 @@ def run_opensees(ops, dt: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
 ANALYSIS_TIMES: list[float] = []
 
 
-def build_beam():
+def build_beam(n_modes: int | None = None):
     """BridgeLife's model build: FE assembly and modal reduction (what OpenSees builds too)."""
-    beam = physics.Beam(span=L, EI=EI, mass_per_length=MU, n_elements=N_EL)
+    beam = physics.Beam(span=L, EI=EI, mass_per_length=MU, n_elements=N_EL, n_modes=n_modes)
     beam.modal  # noqa: B018 - the modal model is built lazily; build it here
     return beam
 
@@ -177,6 +180,7 @@ def _stats(ts) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description="BridgeLife vs OpenSeesPy, moving-force beam")
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--few-modes", type=int, default=3)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     run_bridgelife(build_beam())  # compile / load the kernel cache (not timed)
@@ -198,6 +202,13 @@ def main() -> None:
     c = cs[0]
     w_ours = -c.displacement(L / 2, girder=0)
     ref = reference_midspan(c.time)
+    few = args.few_modes
+    few_ts, (_, cs_few) = timed(lambda: (b := build_beam(few), run_bridgelife(b, 1)))
+    c_few = cs_few[0]
+    ref_few = reference_midspan(c_few.time)
+    err_few = float(
+        np.max(np.abs(-c_few.displacement(L / 2, girder=0) - ref_few)) / np.max(np.abs(ref_few))
+    )
     out = {
         "bridgelife_steps": int(c.time.size - 1),
         "bridgelife_dt_s": float(c.time[1]),
@@ -206,6 +217,9 @@ def main() -> None:
         "bridgelife_without_setup_s": _stats(solve_ts),
         "bridgelife_per_crossing_in_batch_64_s": _stats(np.array(batch_ts) / 64),
         "bridgelife_rel_error": float(np.max(np.abs(w_ours - ref)) / np.max(np.abs(ref))),
+        f"bridgelife_{few}_modes_steps": int(c_few.time.size - 1),
+        f"bridgelife_{few}_modes_with_setup_s": _stats(few_ts),
+        f"bridgelife_{few}_modes_rel_error": err_few,
     }
     try:
         ops = _load_opensees()
@@ -225,6 +239,10 @@ def main() -> None:
                 "speedup_with_setup": t_ops / float(np.median(full_ts)),
                 "speedup_without_setup": t_ana / float(np.median(solve_ts)),
                 "speedup_batch_64_without_setup": t_ana / (float(np.median(batch_ts)) / 64),
+                f"speedup_with_setup_{few}_modes": t_ops / float(np.median(few_ts)),
+                f"{few}_modes_at_equal_or_better_accuracy": bool(
+                    err_few <= float(np.max(np.abs(w_ops - ref_o)) / np.max(np.abs(ref_o)))
+                ),
             }
         )
     if args.json:
