@@ -69,20 +69,9 @@ def add_parser(sub) -> None:
 
 
 def _validation_runs(sc, cfg, path: Path, progress: bool):
-    from surrogate.config import DoeConfig
-    from surrogate.design import DesignSpace
-    from surrogate.runner import run_doe
-    from surrogate.store import RunStore
-    from surrogate.version import physics_model_version
+    from surrogate.runner import run_validation_doe
 
-    doe = DoeConfig.from_scenario(sc)
-    space = DesignSpace.from_scenario(sc, doe)
-    design = space.design(
-        cfg.validation_points, cfg.validation_replicates, method="sobol", seed=cfg.validation_seed
-    )
-    with RunStore(path, physics_model_version(sc)) as st:
-        run_doe(sc, design, st, names=space.names, chunk_size=doe.chunk_size, progress=progress)
-        return st.to_frame()
+    return run_validation_doe(sc, path, config=cfg, progress=progress)
 
 
 def _training_runs(args, sc):

@@ -40,6 +40,7 @@ __all__ = [
     "run_settings",
     "evaluate_runs",
     "pending_runs",
+    "run_validation_doe",
     "RUN_INPUTS",
 ]
 
@@ -323,3 +324,31 @@ def _outcome(store, todo, n_cached, sched) -> tuple[int, str | None]:
     if first is None:
         first = next((e for s, e in status.values() if s == "failed"), None)
     return n_ok, first
+
+
+def run_validation_doe(scenario, path, *, config=None, progress: bool = False):
+    """The fresh validation DOE of ``[surrogate] validation_points`` x
+    ``validation_replicates`` (Sobol' points, ``validation_seed``) run into its own store
+    at ``path``; its runs as a DataFrame, or None when it has no points.
+
+    ``config``: a :class:`surrogate.surrogate_config.SurrogateConfig` (default: the
+    scenario's). ``bridgelife train`` and the report both validate on it.
+    """
+    from .config import DoeConfig
+    from .design import DesignSpace
+    from .store import RunStore
+    from .surrogate_config import SurrogateConfig
+    from .version import physics_model_version
+
+    cfg = config or SurrogateConfig.from_scenario(scenario)
+    if cfg.validation_points == 0:
+        return None
+    doe = DoeConfig.from_scenario(scenario)
+    space = DesignSpace.from_scenario(scenario, doe)
+    design = space.design(
+        cfg.validation_points, cfg.validation_replicates, method="sobol", seed=cfg.validation_seed
+    )
+    with RunStore(path, physics_model_version(scenario)) as st:
+        run_doe(scenario, design, st, names=space.names, chunk_size=doe.chunk_size,
+                progress=progress)  # fmt: skip
+        return st.to_frame()

@@ -65,26 +65,11 @@ def surrogate_params(sc) -> dict:
 
 
 def validation_runs(sc, path: Path, *, progress: bool = False):
-    """The fresh validation DOE of ``[surrogate] validation_points`` x ``validation_replicates``
-    (as ``bridgelife train`` runs it), in its own store; None when it has no points."""
-    from surrogate.config import DoeConfig
-    from surrogate.design import DesignSpace
-    from surrogate.runner import run_doe
-    from surrogate.store import RunStore
-    from surrogate.surrogate_config import SurrogateConfig
-    from surrogate.version import physics_model_version
+    """The fresh validation DOE (as ``bridgelife train`` runs it), in its own store; None
+    when it has no points (:func:`surrogate.runner.run_validation_doe`)."""
+    from surrogate.runner import run_validation_doe
 
-    cfg = SurrogateConfig.from_scenario(sc)
-    if cfg.validation_points == 0:
-        return None
-    doe = DoeConfig.from_scenario(sc)
-    space = DesignSpace.from_scenario(sc, doe)
-    design = space.design(
-        cfg.validation_points, cfg.validation_replicates, method="sobol", seed=cfg.validation_seed
-    )
-    with RunStore(path, physics_model_version(sc)) as st:
-        run_doe(sc, design, st, names=space.names, chunk_size=doe.chunk_size, progress=progress)
-        return st.to_frame()
+    return run_validation_doe(sc, path, progress=progress)
 
 
 def store_data_hash(df) -> str:
