@@ -17,7 +17,10 @@ from typing import Literal
 
 from physics.errors import ConfigError, InputError
 
-__all__ = ["ReportConfig", "load_report_inputs", "STUDIES", "ENVIRONMENTS"]
+__all__ = ["ReportConfig", "load_report_inputs", "STUDIES", "ENVIRONMENTS", "SOBOL_N_MAX"]
+
+#: Largest Saltelli base sample (ours: N (d + 2) surrogate rows stay well under 1 GB).
+SOBOL_N_MAX = 65536
 
 #: Studies of the report, in the order of its sections.
 STUDIES = ("speed", "road", "corrosion", "mechanism", "damage", "sensitivity")
@@ -81,7 +84,7 @@ class ReportConfig:
             v = getattr(self, name)
             if not 0 <= v < 1:
                 raise InputError(f"{name} must be in [0, 1), got {v!r}")
-        if not self.late_renovation_iri_m_km > 0:
+        if not 0 < self.late_renovation_iri_m_km < float("inf"):
             raise InputError(
                 f"late_renovation_iri_m_km must be > 0, got {self.late_renovation_iri_m_km}"
             )
@@ -93,8 +96,13 @@ class ReportConfig:
                 f"physics_replicates must be >= 2 (a standard error needs two), "
                 f"got {self.physics_replicates}"
             )
-        if int(self.sobol_n) < 16:
-            raise InputError(f"sobol_n must be >= 16, got {self.sobol_n}")
+        if not 16 <= int(self.sobol_n) <= SOBOL_N_MAX:
+            raise InputError(f"sobol_n must be in [16, {SOBOL_N_MAX}], got {self.sobol_n}")
+        if not 0 <= int(self.seed) <= 2**63 - 1:
+            raise InputError(f"seed must lie in [0, 2**63 - 1], got {self.seed}")
+        for name in ("speed_classes", "life_road_classes", "environments"):
+            if not getattr(self, name):
+                raise InputError(f"{name} must not be empty (drop the study from studies instead)")
         for c in (*self.speed_classes, *self.life_road_classes):
             if c not in ROAD_CLASSES:
                 raise InputError(f"unknown road class {c!r}; expected one of {list(ROAD_CLASSES)}")

@@ -97,7 +97,7 @@ def run_report(
         cfg = dataclasses.replace(cfg, studies=tuple(studies))
     _check_sections(sc)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    _prepare_out(out)
     stages = Stages(STAGES, progress=progress)
     failed: dict[str, str] = {}
     show = stages.progress
@@ -165,6 +165,42 @@ def _check_sections(sc) -> None:
     DesignSpace.from_scenario(sc, DoeConfig.from_scenario(sc))
     SurrogateConfig.from_scenario(sc)
     reliability_config(sc)
+
+
+#: Files of the report that a rerun replaces, and a byte string every one of ours holds.
+_OWN_FILES = {"report.html": b"by bridgelife report", "report.md": b"by bridgelife report",
+              "summary.json": b'"generated_utc"'}
+
+
+def _prepare_out(out: Path) -> None:
+    """Create the output folder; refuse (before any work) a file, a folder that cannot be
+    written, or a report.html / report.md / summary.json that bridgelife did not write."""
+    import os
+
+    from physics.errors import InputError
+
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {str(out)!r} is a file, not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"cannot create the output folder {str(out)!r}: {e.strerror}") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise InputError(f"the output folder {str(out)!r} is not writable")
+    for name, mark in _OWN_FILES.items():
+        p = out / name
+        if not (p.exists() or p.is_symlink()):
+            continue
+        try:
+            with open(p, "rb") as f:
+                ours = p.is_file() and not p.is_symlink() and mark in f.read(1 << 16)
+        except OSError:
+            ours = False
+        if not ours:
+            raise InputError(
+                f"{str(p)!r} was not written by bridgelife report; it was left untouched "
+                "(move it or choose another --out)"
+            )
 
 
 def _title(sc) -> str:

@@ -1,0 +1,83 @@
+"""Bad input to ``bridgelife report`` is refused before any work, in one line, exit 2."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from experiments.cli import main
+from experiments.report.config import ReportConfig
+from physics.errors import ConfigError
+
+QUICK = Path(__file__).parents[2] / "experiments" / "configs" / "quick.toml"
+
+
+@pytest.mark.parametrize(
+    ("table", "word"),
+    [
+        ({"late_renovation_iri_m_km": math.inf}, "late_renovation_iri_m_km"),
+        ({"late_renovation_iri_m_km": math.nan}, "late_renovation_iri_m_km"),
+        ({"seed": -1}, "seed"),
+        ({"seed": 2**63}, "seed"),
+        ({"sobol_n": 10**11}, "sobol_n"),
+        ({"speed_classes": []}, "speed_classes"),
+        ({"life_road_classes": []}, "life_road_classes"),
+        ({"environments": []}, "environments"),
+    ],
+)
+def test_bad_report_table_names_the_key(table, word):
+    with pytest.raises(ConfigError, match=word):
+        ReportConfig.from_table(table)
+
+
+def test_largest_values_still_accepted():
+    from experiments.report.config import SOBOL_N_MAX
+
+    cfg = ReportConfig.from_table({"sobol_n": SOBOL_N_MAX, "seed": 2**63 - 1})
+    assert cfg.sobol_n == SOBOL_N_MAX
+
+
+def _run(out: Path, capsys) -> tuple[int, str]:
+    rc = main(["report", "--config", str(QUICK), "--out", str(out), "--no-progress"])
+    return rc, capsys.readouterr().err
+
+
+def test_out_is_a_file(tmp_path, capsys):
+    f = tmp_path / "afile"
+    f.write_text("mine")
+    rc, err = _run(f, capsys)
+    assert rc == 2
+    assert err.count("\n") == 1 and str(f) in err and "not a folder" in err
+    assert f.read_text() == "mine"
+
+
+@pytest.mark.parametrize("name", ["report.html", "report.md", "summary.json"])
+def test_foreign_report_file_refused_before_work(tmp_path, capsys, name):
+    foreign = tmp_path / name
+    foreign.write_bytes(b"<html>my own page</html>\n")
+    rc, err = _run(tmp_path, capsys)
+    assert rc == 2
+    assert err.count("\n") == 1 and name in err and "untouched" in err
+    assert foreign.read_bytes() == b"<html>my own page</html>\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]  # no work done
+
+
+def test_own_report_files_are_recognised(tmp_path):
+    from experiments.report.pipeline import _prepare_out
+
+    (tmp_path / "report.html").write_text("<p class='meta'>Scenario x; generated 2026 by "
+                                          "bridgelife report; physics model version 1.</p>")
+    (tmp_path / "report.md").write_text("# t\n\n*Scenario x; generated y by bridgelife report;*")
+    (tmp_path / "summary.json").write_text('{"scenario": "x", "generated_utc": "y"}')
+    _prepare_out(tmp_path)  # no error: a rerun replaces its own report
+
+
+def test_unwritable_out(tmp_path, capsys, monkeypatch):
+    import os
+
+    real = os.access
+    monkeypatch.setattr(os, "access", lambda p, m: False if Path(p) == tmp_path else real(p, m))
+    rc, err = _run(tmp_path, capsys)
+    assert rc == 2 and err.count("\n") == 1 and "not writable" in err
