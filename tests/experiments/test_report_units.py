@@ -46,7 +46,7 @@ def test_preset_files_still_load_in_every_other_command():
     [
         ({"sobol": 3}, "unknown key"),
         ({"sobol_n": "many"}, "sobol_n must be int"),
-        ({"sobol_n": 4}, ">= 16"),
+        ({"sobol_n": 4}, r"sobol_n must be in \[16, "),
         ({"studies": ["speed", "weather"]}, "unknown studies"),
         ({"environments": [["carbon", "moon"]]}, "unknown corrosion environment"),
         ({"speed_classes": ["smooth"]}, "unknown road class"),
