@@ -24,7 +24,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "mechanism, Miner vs continuum damage, sensitivity), physics checks at the life, and "
         "report.html / report.md with PNG figures and CSV tables in --out.",
     )
-    add_common(p)
+    add_common(p, seed_default=None)  # --seed overrides [report] seed
     p.add_argument(
         "--out",
         type=Path,
@@ -55,6 +55,7 @@ def cmd_report(args) -> int:
         out,
         retrain=args.retrain,
         progress=False if args.no_progress else None,
+        seed=args.seed,
     )
     if args.json:
         print(json.dumps(json.loads((Path(out) / "summary.json").read_text()), indent=2))

@@ -48,7 +48,9 @@ def add_common(p: argparse.ArgumentParser, *, seed_default: int | None = 1) -> N
         "--seed",
         type=seed_arg,
         default=seed_default,
-        help=f"seed, an integer in [0, 2**63 - 1] (default {seed_default})",
+        help="seed, an integer in [0, 2**63 - 1] (default "
+        + ("the scenario's" if seed_default is None else str(seed_default))
+        + ")",
     )
     p.add_argument("--json", action="store_true", help="print machine-readable JSON on stdout")
     p.add_argument(

@@ -70,6 +70,7 @@ def run_report(
     retrain: bool = False,
     progress: bool | None = None,
     studies: tuple[str, ...] | None = None,
+    seed: int | None = None,
 ) -> dict:
     """Run the whole pipeline and write the report; returns the summary (also summary.json).
 
@@ -82,6 +83,7 @@ def run_report(
     progress : progress bars (default: when stderr is a terminal).
     studies : run only these studies (default ``[report] studies``); the shared stages,
         the lives table, the physics checks and the discussion always run.
+    seed : overrides ``[report] seed`` (the physics points' and the Sobol' sample's seed).
     """
     from physics.errors import BridgeLifeError
 
@@ -91,10 +93,11 @@ def run_report(
 
     t0 = time.perf_counter()
     sc, cfg, raw = load_report_inputs(config)
-    if studies is not None:
+    if studies is not None or seed is not None:
         import dataclasses
 
-        cfg = dataclasses.replace(cfg, studies=tuple(studies))
+        over = {"studies": tuple(studies)} if studies is not None else {}
+        cfg = dataclasses.replace(cfg, **over, **({"seed": int(seed)} if seed is not None else {}))
     _check_sections(sc)
     out = Path(out_dir)
     _prepare_out(out)
