@@ -81,3 +81,21 @@ def test_unwritable_out(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(os, "access", lambda p, m: False if Path(p) == tmp_path else real(p, m))
     rc, err = _run(tmp_path, capsys)
     assert rc == 2 and err.count("\n") == 1 and "not writable" in err
+
+
+def test_seed_option_reaches_the_pipeline(tmp_path, monkeypatch):
+    # --seed overrides [report] seed; without it the scenario's seed stands (None)
+    import experiments.report.pipeline as pipeline
+
+    seen = []
+
+    def fake(config, out, **kw):
+        seen.append(kw.get("seed"))
+        raise SystemExit(0)
+
+    monkeypatch.setattr(pipeline, "run_report", fake)
+    for argv in (["report", "--out", str(tmp_path / "a"), "--seed", "7"],
+                 ["report", "--out", str(tmp_path / "b")]):
+        with pytest.raises(SystemExit):
+            main(argv)
+    assert seen == [7, None]
