@@ -64,14 +64,32 @@ def test_foreign_report_file_refused_before_work(tmp_path, capsys, name):
     assert sorted(p.name for p in tmp_path.iterdir()) == [name]  # no work done
 
 
-def test_own_report_files_are_recognised(tmp_path):
-    from experiments.report.pipeline import _prepare_out
+OWN = {
+    "report.html": "<p class='meta'>Scenario x; generated 2026 by bridgelife report; "
+    "physics model version 1.</p>",
+    "report.md": "# t\n\n*Scenario x; generated y by bridgelife report;*",
+    "summary.json": '{"scenario": "x", "generated_utc": "y"}',
+}
 
-    (tmp_path / "report.html").write_text("<p class='meta'>Scenario x; generated 2026 by "
-                                          "bridgelife report; physics model version 1.</p>")
-    (tmp_path / "report.md").write_text("# t\n\n*Scenario x; generated y by bridgelife report;*")
-    (tmp_path / "summary.json").write_text('{"scenario": "x", "generated_utc": "y"}')
-    _prepare_out(tmp_path)  # no error: a rerun replaces its own report
+
+@pytest.mark.parametrize("name", sorted(OWN))
+def test_own_report_files_are_recognised(tmp_path, name):
+    from experiments.report.pipeline import _prepare_out
+    from physics.errors import InputError
+
+    own = tmp_path / "own"
+    own.mkdir()
+    (own / name).write_text(OWN[name])
+    assert _prepare_out(own) is None  # a rerun may replace its own report ...
+    assert (own / name).read_text() == OWN[name]  # ... and preparing it touches nothing
+    # the same file without bridgelife's mark is foreign: refused, named
+    other = tmp_path / "other"
+    other.mkdir()
+    text = OWN[name].replace("by bridgelife report", "by hand").replace("generated_utc", "date")
+    (other / name).write_text(text)
+    with pytest.raises(InputError, match=name):
+        _prepare_out(other)
+    assert (other / name).read_text() == text
 
 
 def test_unwritable_out(tmp_path, capsys, monkeypatch):
