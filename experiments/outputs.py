@@ -31,6 +31,7 @@ __all__ = [
     "check_output_dir",
     "check_not_input",
     "write_atomic",
+    "write_text_atomic",
 ]
 
 #: Figure formats of matplotlib's Agg backend.
@@ -192,3 +193,8 @@ def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         TEMPORARY_FILES.discard(tmp)
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """``text`` (UTF-8) written through :func:`write_atomic`."""
+    write_atomic(Path(path), lambda p: p.write_text(text, encoding="utf-8"))

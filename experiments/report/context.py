@@ -233,9 +233,7 @@ class ReportContext:
             "frame": _json_safe(_encode_inf(curve).to_dict(orient="split", index=False)),
             "attrs": _json_safe(dict(curve.attrs)),
         }
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(blob))
-        tmp.replace(path)
+        write_json(path, blob)
 
 
 def _encode_inf(df):
@@ -261,3 +259,12 @@ def _decode_inf(df):
             else:
                 df[c] = vals
     return df
+
+
+def write_json(path: Path, blob) -> None:
+    """``blob`` as strict JSON (non-finite numbers as null), written atomically: the report's
+    caches and summary (:func:`experiments.outputs.write_atomic`)."""
+    from ..outputs import write_text_atomic
+    from .pipeline import _json_safe
+
+    write_text_atomic(path, json.dumps(_json_safe(blob), indent=2, allow_nan=False))

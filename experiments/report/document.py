@@ -12,6 +12,8 @@ import html
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..outputs import write_atomic, write_text_atomic
+
 __all__ = ["Figure", "Table", "Section", "write_report", "markdown_table", "fmt"]
 
 
@@ -168,10 +170,9 @@ def write_report(out_dir: Path, title: str, meta: str, sections: list[Section]) 
             if isinstance(b, Table):
                 p = out_dir / b.csv
                 p.parent.mkdir(parents=True, exist_ok=True)
-                (b.frame if b.csv_frame is None else b.csv_frame).to_csv(p, index=False)
+                frame = b.frame if b.csv_frame is None else b.csv_frame
+                write_atomic(p, lambda t, frame=frame: frame.to_csv(t, index=False))
     paths = {"html": out_dir / "report.html", "markdown": out_dir / "report.md"}
     for kind, text in (("html", _html(title, meta, sections)), ("markdown", _markdown(title, meta, sections))):
-        tmp = paths[kind].with_suffix(paths[kind].suffix + ".tmp")
-        tmp.write_text(text, encoding="utf-8")
-        tmp.replace(paths[kind])
+        write_text_atomic(paths[kind], text)
     return paths

@@ -20,11 +20,12 @@ def pyplot():
 
 def save(fig, path: Path) -> None:
     """Save at 110 dpi through a temporary file, then close the figure."""
-    path = Path(path)
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    tmp.replace(path)
-    pyplot().close(fig)
+    from ..outputs import write_atomic
+
+    try:
+        write_atomic(Path(path), lambda p: fig.savefig(p, dpi=110))
+    finally:
+        pyplot().close(fig)
 
 
 def beta_axes(ax, target_beta: float, horizon: float) -> None:

@@ -16,14 +16,13 @@ from __future__ import annotations
 
 import datetime as _dt
 import hashlib
-import json
 import logging
 import math
 import time
 from pathlib import Path
 
 from .config import load_report_inputs
-from .context import ReportContext
+from .context import ReportContext, write_json
 from .document import write_report
 from .stages import Stages
 
@@ -149,12 +148,11 @@ def run_report(
             sections.append(_notes_section(ctx, summary))
             paths = write_report(out, _title(sc), _meta(sc, summary), sections)
             summary["files"] = {k: str(v) for k, v in paths.items()}
-            (out / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2))
     finally:
         stages.close()
     summary["stage_times_s"] = dict(stages.times)
     summary["wall_s"] = time.perf_counter() - t0
-    (out / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2))
+    write_json(out / "summary.json", summary)
     return summary
 
 

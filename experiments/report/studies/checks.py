@@ -19,6 +19,7 @@ import json
 import logging
 import sqlite3
 
+from ..context import write_json
 from ..document import Section, Table, fmt
 
 __all__ = ["run_checks", "checks_section"]
@@ -78,9 +79,7 @@ def run_checks(ctx) -> dict:
         "rounds": int(res.rounds),
         "converged": bool(res.converged),
     }
-    tmp = cache.with_suffix(".tmp")
-    tmp.write_text(json.dumps(blob))
-    tmp.replace(cache)
+    write_json(cache, blob)
     return {**blob, "table": res.table, "reused": False}
 
 

@@ -217,7 +217,7 @@ def _analyses(ctx, k: int):
 
     import pandas as pd
 
-    from ..pipeline import _json_safe
+    from ..context import write_json
 
     path = None
     if ctx.model_digest:
@@ -246,9 +246,7 @@ def _analyses(ctx, k: int):
         blob = {"form": {kk: (dict(v) if isinstance(v, dict) else v) for kk, v in fi.items()},
                 "sobol": sob.to_dict(orient="split", index=False), "n_runs": out[2],
                 "n_outside": out[3], "ranges": ranges}
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(_json_safe(blob)))
-        tmp.replace(path)
+        write_json(path, blob)
     return out
 
 
