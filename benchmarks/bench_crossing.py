@@ -74,7 +74,10 @@ def compare_kernels(bridge, truck, roads, speeds, repeats: int) -> dict:
 
     from physics.dynamics import _kernel
 
-    kernels = {"new": _kernel.integrate, "baseline": _baseline_kernel.integrate}
+    def baseline(*a):  # it predates the solver's trailing abort-flag argument
+        _baseline_kernel.integrate(*a[:-1])
+
+    kernels = {"new": _kernel.integrate, "baseline": baseline}
     wall: dict[str, list[float]] = {k: [] for k in kernels}
     integ: dict[str, list[float]] = {k: [] for k in kernels}
     n = len(speeds)

@@ -136,6 +136,8 @@ def profile(name: str, bridge, prep, idx: list[int]) -> dict:
     def call(*a):
         cyc[:] = 0.0
         cyc[-1] = float(_stamp(mod))
+        if name == "baseline":  # it predates the solver's trailing abort-flag argument
+            a = a[:-1]
         t0 = time.perf_counter()
         mod.integrate(*a, cyc)
         call.wall = time.perf_counter() - t0

@@ -11,10 +11,13 @@ the process also ends by itself if it is still alive a few seconds later.
 Python runs a signal handler only between bytecodes of the main thread, so a
 Ctrl-C during a long compiled call (the RK4 kernel, which releases the GIL)
 would wait for the call to return. When running as the program, a watchdog
-thread is woken by the signal itself (``signal.set_wakeup_fd``): if the main
-thread has not handled the signal within :data:`STUCK_S`, it is inside
-compiled code with nothing of ours half-written, and the process ends at once
-with the same line and exit code 130.
+thread is woken by the signal itself (``signal.set_wakeup_fd``) and tells the
+physics kernels to stop (``physics.dynamics.interrupt_kernels``: the RK4 kernel
+reads the flag every few dozen steps and returns, and the solver raises
+KeyboardInterrupt), so the command unwinds as usual and says what it kept. If
+the main thread has still not handled the signal within :data:`STUCK_S`, it is
+inside other compiled code with nothing of ours half-written, and the process
+ends at once with the plain line and exit code 130.
 """
 
 from __future__ import annotations
@@ -40,7 +43,7 @@ AS_PROGRAM = False
 #: Seconds given to clean-up after Ctrl-C before the process ends regardless.
 GRACE_S = 10.0
 #: Seconds the main thread may take to notice Ctrl-C before the watchdog ends the process.
-STUCK_S = 1.0
+STUCK_S = 5.0
 
 
 #: Temporary files to remove if the process is ended by force (see ``outputs.write_atomic``).
@@ -107,6 +110,9 @@ def install_run_handler():
     if threading.current_thread() is not threading.main_thread():
         return None
     _INTERRUPTED.clear()
+    solver = sys.modules.get("physics.dynamics.solver")
+    if solver is not None:
+        solver.clear_kernel_interrupt()
     previous = signal.signal(signal.SIGINT, _raise)
     if AS_PROGRAM:
         _start_watchdog()
@@ -140,7 +146,12 @@ def _start_watchdog() -> None:
                 return
             if not data:  # pragma: no cover
                 return
-            if signal.SIGINT in data and not _INTERRUPTED.wait(STUCK_S):
+            if signal.SIGINT not in data:
+                continue
+            solver = sys.modules.get("physics.dynamics.solver")  # loaded: a kernel may run
+            if solver is not None:
+                solver.interrupt_kernels()
+            if not _INTERRUPTED.wait(STUCK_S):
                 _exit_now()
 
     threading.Thread(target=watch, name="bridgelife-sigint", daemon=True).start()

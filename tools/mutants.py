@@ -338,6 +338,14 @@ MUTANTS: tuple[Mutant, ...] = (
         SEMANTICS_TESTS,
         "Chaboche alpha with sigma_a = S instead of S/2",
     ),
+    Mutant(
+        "kernel-ignores-abort",
+        "physics/dynamics/_kernel.py",
+        "if n % ABORT_EVERY == 0 and abort[0] != 0:",
+        "if n % ABORT_EVERY == 0 and abort[0] == 12345:",
+        ("tests/physics/test_kernel.py", "tests/experiments/test_signals_env.py"),
+        "the RK4 kernel never reads its abort flag (Ctrl-C waits for the call)",
+    ),
 )
 
 

@@ -33,10 +33,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["integrate", "element_blocks", "LANES"]
+__all__ = ["integrate", "element_blocks", "LANES", "ABORT_EVERY"]
 
 #: Crossings integrated together in one SIMD lane group (four float64 in an AVX2 register).
 LANES = 4
+#: Steps between two reads of :func:`integrate`'s ``abort`` flag, which another thread may
+#: set while the kernel runs without the GIL (how Ctrl-C reaches it: see
+#: ``physics.dynamics.solver.interrupt_kernels``); a load and a compare, free beside a step.
+ABORT_EVERY = 64
 
 
 def element_blocks(lines: np.ndarray) -> np.ndarray:
@@ -242,6 +246,7 @@ def integrate(
     out_force,
     out_q,
     out_min_force,
+    abort,
 ):
     """Integrate ``B`` crossings with fixed-step RK4.
 
@@ -253,6 +258,7 @@ def integrate(
     ``rg, drg`` (B, 2, G) road grids. Outputs, every ``record_every``-th step:
     ``out_stress`` (B, R, D); ``out_force`` (B, R, W) and ``out_q`` (B, R, M), each
     skipped when given with a zero leading dimension; ``out_min_force`` (B,).
+    ``abort`` (1,) int: read every ``ABORT_EVERY`` steps; non-zero stops the call early.
     """
     nb = blocks.shape[0]
     order = np.argsort(n_steps, kind="mergesort")
@@ -265,7 +271,7 @@ def integrate(
         _integrate_group(
             lanes, n_real, dts, n_steps, record_every, omega, zeta, blocks, line_of, le,
             span, smodal, minv_k, minv_c, minv_tt, tmap, kt, ct, ps, wx, track, speed, x0,
-            y0, rg, drg, gx0, gdx, out_stress, out_force, out_q, out_min_force,
+            y0, rg, drg, gx0, gdx, out_stress, out_force, out_q, out_min_force, abort,
         )  # fmt: skip
 
 
@@ -273,7 +279,7 @@ def integrate(
 def _integrate_group(
     lanes, n_real, dts, n_steps, record_every, omega, zeta, blocks, line_of, le, span,
     smodal, minv_k, minv_c, minv_tt, tmap, kt, ct, ps, wx, track, speed, x0, y0, rg, drg,
-    gx0, gdx, out_stress, out_force, out_q, out_min_force,
+    gx0, gdx, out_stress, out_force, out_q, out_min_force, abort,
 ):  # fmt: skip
     """RK4 of the ``n_real`` crossings ``lanes[:n_real]`` side by side (one SIMD lane each)."""
     nw = line_of.shape[1]
@@ -356,6 +362,8 @@ def _integrate_group(
     n_grid = rflat.shape[1]
     inv_le = 1.0 / le
     for n in range(nmax + 1):
+        if n % ABORT_EVERY == 0 and abort[0] != 0:
+            return
         fn = 1 - fc
         rec = (n % record_every) == 0
         for st in range(4):

@@ -6,7 +6,8 @@ against the compiled kernel).
 Each crossing has its own step and step count; the batch advances to the
 longest, and a crossing that has finished stops changing. Arguments and
 outputs are those of :func:`physics.dynamics._kernel.integrate` (NumPy arrays); the work
-happens on ``device`` in float64.
+happens on ``device`` in float64. ``abort`` is accepted and not read: this loop runs
+in Python, where Ctrl-C arrives between steps by itself.
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ def integrate_torch(
     out_force,
     out_q,
     out_min_force,
+    abort=None,
     *,
     device=None,
 ) -> None:

@@ -47,9 +47,30 @@ __all__ = [
     "run_group",
     "GroupResult",
     "LIFT_OFF_WARN_FRACTION",
+    "interrupt_kernels",
+    "clear_kernel_interrupt",
 ]
 
 log = logging.getLogger(__name__)
+
+#: Read by the compiled kernel every few steps (``_kernel.ABORT_EVERY``); see interrupt_kernels.
+_KERNEL_ABORT = np.zeros(1, np.int64)
+
+
+def interrupt_kernels() -> None:
+    """Stop the running kernel calls (any thread may call this, e.g. a Ctrl-C watchdog).
+
+    The compiled kernel releases the GIL, so Python's own SIGINT handler waits
+    until it returns; with this flag set it returns within a few dozen steps and
+    :func:`run_group` raises KeyboardInterrupt instead of returning a partial
+    result. Every later call raises at once until :func:`clear_kernel_interrupt`.
+    """
+    _KERNEL_ABORT[0] = 1
+
+
+def clear_kernel_interrupt() -> None:
+    """Let kernel calls run again after :func:`interrupt_kernels`."""
+    _KERNEL_ABORT[0] = 0
 
 
 @dataclass(frozen=True)
@@ -556,7 +577,10 @@ def run_group(
         out_f,
         out_q,
         out_min,
+        _KERNEL_ABORT,
     )
+    if _KERNEL_ABORT[0]:  # the outputs are incomplete: never hand them on
+        raise KeyboardInterrupt("physics kernel interrupted")
     statics = np.array(
         [
             static_stress_history(bridge, prep.vehicles[i], float(lat[k]))[1].max(axis=0)

@@ -150,9 +150,13 @@ def _kernel_running(pid: int, timeout_s: float = 60.0) -> None:
 
 @pytest.mark.slow
 def test_ctrl_c_inside_one_long_compiled_call_ends_within_seconds():
-    # one crossing at 0.012 m/s: ~1.5e6 RK4 steps in one kernel call (~10 s here); the
-    # signal handler cannot run until the call returns, the watchdog ends it at once
-    p = _start(["simulate", "--config", QUICK, "--speed", "0.012", "--json"])
+    # 16 crossings at 0.012 m/s: ~1.5e6 RK4 steps each in one kernel call (~17 s here); the
+    # signal handler cannot run until the call returns, so the watchdog raises the kernel's
+    # abort flag: it returns within a few dozen steps and the command unwinds as usual
+    p = _start(
+        ["simulate", "--config", QUICK, "--speed", "0.012", "--batch", "16", "--chunk", "16",
+         "--no-progress", "--json"]
+    )  # fmt: skip
     _kernel_running(p.pid)
     t0 = time.monotonic()
     p.send_signal(signal.SIGINT)
@@ -160,7 +164,10 @@ def test_ctrl_c_inside_one_long_compiled_call_ends_within_seconds():
     waited = time.monotonic() - t0
     assert p.returncode == 130, (p.returncode, err)
     assert err == "bridgelife: interrupted\n" and out == ""
-    assert waited < 3.0, waited  # STUCK_S (1 s) plus start-up of os._exit
+    # unwound in ~0.02 s; without the flag the watchdog's forced exit comes after STUCK_S
+    from experiments._interrupt import STUCK_S
+
+    assert waited < min(3.0, STUCK_S - 1.0), waited
 
 
 def test_a_crawling_truck_is_refused_with_an_estimate():

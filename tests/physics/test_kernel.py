@@ -79,3 +79,33 @@ def test_reproducible_across_processes():
         env={**__import__("os").environ, "PYTHONPATH": str(ROOT)},
     )  # fmt: skip
     assert out.stdout.strip() == here
+
+
+def test_interrupt_flag_stops_the_kernel_and_the_solver_raises(paper_bridge, hs20):
+    """Ctrl-C reaches a kernel running without the GIL through the abort flag."""
+    from physics.dynamics import _kernel, solver
+
+    road = physics.RoadProfile.from_class("good", seed=3)
+    seen = {}
+
+    def flagged(*a):  # the product kernel with the abort flag up from the start
+        *args, abort = a
+        _kernel.integrate(*args, np.ones(1, np.int64))
+        seen["stress"] = args[-4].copy()  # out_stress: nothing recorded, not one step
+
+    orig = solver._integrator
+    solver._integrator = lambda opts: flagged
+    try:
+        physics.simulate(paper_bridge, hs20, road, 20.0)
+    finally:
+        solver._integrator = orig
+    assert seen["stress"].size > 0 and not seen["stress"].any()
+
+    physics.dynamics.interrupt_kernels()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            physics.simulate(paper_bridge, hs20, road, 20.0)
+    finally:
+        physics.dynamics.clear_kernel_interrupt()
+    c = physics.simulate(paper_bridge, hs20, road, 20.0)
+    assert np.abs(c.stress).max() > 1.0  # runs again once cleared
