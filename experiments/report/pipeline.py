@@ -168,14 +168,17 @@ def _check_sections(sc) -> None:
     reliability_config(sc)
 
 
-#: Files of the report that a rerun replaces, and a byte string every one of ours holds.
+#: Files of the report that a rerun replaces, and a byte string every one of ours holds
+#: (model.pt: the surrogate file's format name, ``surrogate.persist.FORMAT``, which
+#: ``torch.save`` keeps uncompressed near the start of the file).
 _OWN_FILES = {"report.html": b"by bridgelife report", "report.md": b"by bridgelife report",
-              "summary.json": b'"generated_utc"'}
+              "summary.json": b'"generated_utc"', "model.pt": b"bridgelife-stress-surrogate/"}
 
 
 def _prepare_out(out: Path) -> None:
     """Create the output folder; refuse (before any work) a file, a folder that cannot be
-    written, or a report.html / report.md / summary.json that bridgelife did not write."""
+    written, or a report.html / report.md / summary.json / model.pt that bridgelife did
+    not write (a rerun replaces its own)."""
     import os
 
     from physics.errors import InputError
@@ -199,7 +202,7 @@ def _prepare_out(out: Path) -> None:
             ours = False
         if not ours:
             raise InputError(
-                f"{str(p)!r} was not written by bridgelife report; it was left untouched "
+                f"{str(p)!r} was not written by bridgelife; it was left untouched "
                 "(move it or choose another --out)"
             )
 

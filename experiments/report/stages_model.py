@@ -110,8 +110,12 @@ def surrogate_stage(
     from surrogate.surrogate_config import SurrogateConfig
     from surrogate.validation import validation_report
 
+    from surrogate.version import physics_model_version
+
     params = surrogate_params(sc)
-    with RunStore(store_path, readonly=True) as st:
+    # opened as a writer, like the DOE stage, though only read: the last connection to
+    # close then checkpoints and removes runs.sqlite-wal / -shm (a read-only one cannot)
+    with RunStore(store_path, physics_model_version(sc)) as st:
         df = st.to_frame()
         model, reason = (None, "--retrain") if retrain else _reusable(model_path, st, df, params)
     if model is not None:

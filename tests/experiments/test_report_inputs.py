@@ -53,7 +53,7 @@ def test_out_is_a_file(tmp_path, capsys):
     assert f.read_text() == "mine"
 
 
-@pytest.mark.parametrize("name", ["report.html", "report.md", "summary.json"])
+@pytest.mark.parametrize("name", ["report.html", "report.md", "summary.json", "model.pt"])
 def test_foreign_report_file_refused_before_work(tmp_path, capsys, name):
     foreign = tmp_path / name
     foreign.write_bytes(b"<html>my own page</html>\n")
@@ -69,6 +69,7 @@ OWN = {
     "physics model version 1.</p>",
     "report.md": "# t\n\n*Scenario x; generated y by bridgelife report;*",
     "summary.json": '{"scenario": "x", "generated_utc": "y"}',
+    "model.pt": "PK\x03\x04 archive/data.pkl format bridgelife-stress-surrogate/1 by bridgelife report",
 }
 
 
@@ -86,6 +87,7 @@ def test_own_report_files_are_recognised(tmp_path, name):
     other = tmp_path / "other"
     other.mkdir()
     text = OWN[name].replace("by bridgelife report", "by hand").replace("generated_utc", "date")
+    text = text.replace("bridgelife-stress-surrogate", "my-network")
     (other / name).write_text(text)
     with pytest.raises(InputError, match=name):
         _prepare_out(other)

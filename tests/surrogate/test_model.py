@@ -240,3 +240,12 @@ def test_quick_preset_learns_the_physics(quick, tmp_path):
         # a broken model (e.g. lanes swapped, inputs unscaled) falls far below 0.9
         assert m["r2_noise_corrected"] > 0.9, (lane, m)
         assert abs(m["coverage_90"] - 0.9) < 0.06, (lane, m)
+
+
+def test_saved_file_carries_the_mark_the_report_recognises(model, tmp_path):
+    # bridgelife report replaces a model.pt in its folder only when it holds this mark
+    from experiments.report.pipeline import _OWN_FILES
+
+    p = tmp_path / "model.pt"
+    model.save(p)
+    assert _OWN_FILES["model.pt"] in p.read_bytes()[: 1 << 16]
