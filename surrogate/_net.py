@@ -182,8 +182,73 @@ class MixtureNet(nn.Module):
         pass over a million rows at once would stream gigabytes through memory.
         """
         with torch.inference_mode():
+            if self.n_members == 1 and self.n_components == 1:
+                return self._mean_damage_plain(x, chunk)
             parts = [self.mean_damage(x[i : i + chunk]) for i in range(0, x.shape[0], chunk)]
             return torch.cat(parts) if len(parts) > 1 else parts[0]
+
+    def _folded_first_layer(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """One member's first layer folded as in :meth:`_first_layer`: the weights of the
+        scaled continuous inputs (n_cont, h) and the table of the levels' joint codes
+        (n_codes, h), bias and input offsets included."""
+        layer = self.hidden[0]
+        w, b = layer.weight[0], layer.bias[0, 0]
+        cont = self._cont
+        nc = len(cont)
+        sc = self.x_scale[cont]
+        wc = w[:nc] / sc[:, None]
+        table = (b - (self.x_offset[cont] / sc) @ w[:nc])[None]
+        start = nc
+        for j in self._cat:
+            k = self.n_levels[j]
+            table = (table[:, None, :] + w[None, start : start + k, :]).flatten(0, 1)
+            start += k
+        return wc.contiguous(), table.contiguous()
+
+    def _mean_damage_plain(self, x: torch.Tensor, chunk: int) -> torch.Tensor:
+        """:meth:`mean_damage` of one Gaussian network, inference only: the same numbers
+        through fewer passes over memory. The first layer is a row gather from its level
+        table plus one GEMM into it, every layer writes into buffers reused across slices,
+        and the head computes only the two outputs E[D_p] needs (mu and sigma of ln D_p)."""
+        wc, table = self._folded_first_layer()
+        cont = self._cont
+        mults = []
+        for j in reversed(self._cat):  # code = sum_j level_j * prod_{later j'} n_levels_j'
+            mults.append((j, math.prod(self.n_levels[k] for k in self._cat if k > j)))
+        layers = [(lay.weight[0], lay.bias[0, 0]) for lay in self.hidden[1:]]
+        # (2, h) rows: a GEMM with two output columns is several times slower than this
+        wh = self.head.weight[0][:, [1, 3]].t().contiguous()
+        bh = self.head.bias[0, 0][[1, 3]].contiguous()
+        ys, yo = self.y_scale[0], self.y_offset[0]
+        n = x.shape[0]
+        out = torch.empty(n, dtype=x.dtype)
+        bufs: dict[tuple, torch.Tensor] = {}
+
+        def buf(key, rows, cols):
+            t = bufs.get(key)
+            if t is None or t.shape[0] != rows:
+                t = bufs[key] = torch.empty(rows, cols, dtype=x.dtype)
+            return t
+
+        for i in range(0, n, chunk):
+            xs = x[i : i + chunk]
+            rows = xs.shape[0]
+            code = torch.zeros(rows, dtype=torch.long)
+            for j, mult in mults:
+                code += xs[:, j].round().long() * mult
+            h = buf("h0", rows, table.shape[1])
+            torch.index_select(table, 0, code, out=h)
+            h.addmm_(xs[:, cont], wc)
+            nn.functional.silu(h, inplace=True)
+            for k, (w, b) in enumerate(layers):
+                h2 = buf(("h", k), rows, w.shape[1])
+                torch.addmm(b, h, w, out=h2)
+                h = nn.functional.silu(h2, inplace=True)
+            o = nn.functional.linear(h, wh, bh)
+            sd = nn.functional.softplus(o[:, 1] - 1.0).mul_(ys).add_(SIGMA_FLOOR[0])
+            e = o[:, 0].mul(ys).add_(yo).add_(sd.mul_(sd), alpha=0.5)
+            torch.exp(e, out=out[i : i + rows])
+        return out
 
 
 def _norm_logpdf(z: torch.Tensor) -> torch.Tensor:
