@@ -109,7 +109,6 @@ def surrogate_stage(
     from surrogate.store import RunStore
     from surrogate.surrogate_config import SurrogateConfig
     from surrogate.validation import validation_report
-
     from surrogate.version import physics_model_version
 
     params = surrogate_params(sc)
