@@ -120,6 +120,7 @@ def check_point(
     design = pd.DataFrame(rows)
     names = ["speed_mps", "log_phi_n0", "penetration_um", "vehicle", "lane"]
     rep = run_doe(scenario, design, store, names=names, workers=workers, progress=False)
+    rep.raise_if_interrupted()
     df = store.to_frame()
     by_key = df.set_index("key")
     m = float(scenario.cycles.m)
@@ -186,9 +187,9 @@ def _near_runs(scenario, store, space, center, cfg, rng, first_id: int, workers:
                 }
             )
     design = pd.DataFrame(rows)
-    return run_doe(
-        scenario, design, store, names=space.names, workers=workers, progress=False
-    ).n_run, len(pts)
+    rep = run_doe(scenario, design, store, names=space.names, workers=workers, progress=False)
+    rep.raise_if_interrupted()
+    return rep.n_run, len(pts)
 
 
 def _check_years(curve, cfg: ReliabilityConfig) -> list[float]:

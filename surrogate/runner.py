@@ -79,6 +79,12 @@ class DoeReport:
         """The DOE finished and not one run of its design succeeded."""
         return self.n_total > 0 and self.n_ok == 0 and not self.interrupted
 
+    def raise_if_interrupted(self) -> None:
+        """KeyboardInterrupt if Ctrl-C stopped the call: for a caller that goes on to use
+        the store, whose runs are then only those that happened to finish."""
+        if self.interrupted:
+            raise KeyboardInterrupt
+
 
 def _design_inputs(row: dict, names: list[str], lane: int) -> dict:
     def conv(k, v):
@@ -350,5 +356,5 @@ def run_validation_doe(scenario, path, *, config=None, progress: bool = False):
     )
     with RunStore(path, physics_model_version(scenario)) as st:
         run_doe(scenario, design, st, names=space.names, chunk_size=doe.chunk_size,
-                progress=progress)  # fmt: skip
+                progress=progress).raise_if_interrupted()  # fmt: skip
         return st.to_frame()

@@ -37,8 +37,7 @@ def run_doe_stage(sc, store_path: Path, *, progress: bool = False) -> dict:
             sc, design, st, names=space.names, chunk_size=doe.chunk_size, progress=progress
         )
         counts = st.counts()
-    if rep.interrupted:
-        raise KeyboardInterrupt
+    rep.raise_if_interrupted()
     log.info(
         "DOE: %d runs (%d stored before, %d run now, %d failed) in %.1f s",
         rep.n_total, rep.n_cached, rep.n_run, rep.n_failed, rep.wall_s,

@@ -198,3 +198,32 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(tmp_path):
         assert 4 <= kept < 128
         assert st.integrity_check() == "ok"
         assert st.claims() == []  # an interrupted DOE releases what it had claimed
+
+
+def test_an_interrupted_validation_doe_raises_instead_of_returning_part(quick, tmp_path):
+    """Ctrl-C in the validation DOE (``train``, ``report``) must not hand on the runs that
+    happened to finish: run_doe reports it, and whoever uses the store then re-raises."""
+    import physics.dynamics
+    from surrogate.runner import run_validation_doe
+
+    physics.dynamics.interrupt_kernels()  # as the SIGINT watchdog does: the kernel stops
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_validation_doe(quick, tmp_path / "v.sqlite")
+    finally:
+        physics.dynamics.clear_kernel_interrupt()
+
+
+def test_an_interrupted_doe_report_re_raises(quick, quick_space, tmp_path):
+    import physics.dynamics
+
+    physics.dynamics.interrupt_kernels()
+    try:
+        rep = _run(quick, quick_space, tmp_path / "a.sqlite", quick_space.design(2, 1, seed=1))
+    finally:
+        physics.dynamics.clear_kernel_interrupt()
+    assert rep.interrupted and rep.n_run == 0
+    with pytest.raises(KeyboardInterrupt):
+        rep.raise_if_interrupted()
+    _run(quick, quick_space, tmp_path / "b.sqlite", quick_space.design(2, 1, seed=1)) \
+        .raise_if_interrupted()  # not interrupted: nothing

@@ -82,6 +82,7 @@ def physics_points(sc, space, cfg, store_path, *, progress: bool = False):
     design = _design(sc, space, cfg)
     with RunStore(store_path, physics_model_version(sc)) as st:
         rep = run_doe(sc, design, st, names=space.names, progress=progress)
+        rep.raise_if_interrupted()
         runs = st.to_frame()
     log.info("physics points: %d runs (%d stored before)", rep.n_total, rep.n_cached)
     keep = design[["point_id", "replicate", "road_class"]]
