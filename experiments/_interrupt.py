@@ -31,6 +31,7 @@ __all__ = [
     "MESSAGE",
     "install_startup_handler",
     "install_run_handler",
+    "restore_run_handler",
     "exit_interrupted",
     "interrupted",
     "GRACE_S",
@@ -102,10 +103,26 @@ def _raise(signum, frame) -> None:
     raise KeyboardInterrupt
 
 
+def _quiet_unraisable(previous):
+    """A ``sys.unraisablehook`` that drops the KeyboardInterrupt of our Ctrl-C (raised in a
+    destructor or a ctypes callback, e.g. numba's cache callback while a kernel loads:
+    Python would print "Exception ignored in ..." and its traceback); ``main`` then
+    ends the command with the one line (see :func:`interrupted`)."""
+
+    def hook(unraisable) -> None:
+        if _INTERRUPTED.is_set() and isinstance(unraisable.exc_value, KeyboardInterrupt):
+            return
+        previous(unraisable)
+
+    hook.previous = previous
+    return hook
+
+
 def install_run_handler():
     """Ctrl-C while a command runs: KeyboardInterrupt, then a forced exit after GRACE_S.
 
-    Returns the previous handler (``None`` off the main thread, where nothing changes).
+    Returns the previous handler (``None`` off the main thread, where nothing changes);
+    :func:`restore_run_handler` puts it back.
     """
     if threading.current_thread() is not threading.main_thread():
         return None
@@ -114,9 +131,20 @@ def install_run_handler():
     if solver is not None:
         solver.clear_kernel_interrupt()
     previous = signal.signal(signal.SIGINT, _raise)
+    sys.unraisablehook = _quiet_unraisable(sys.unraisablehook)
     if AS_PROGRAM:
         _start_watchdog()
     return previous
+
+
+def restore_run_handler(previous) -> None:
+    """Undo :func:`install_run_handler` (``previous``: what it returned)."""
+    if previous is None:
+        return
+    signal.signal(signal.SIGINT, previous)
+    hook = sys.unraisablehook
+    if hasattr(hook, "previous"):
+        sys.unraisablehook = hook.previous
 
 
 _WATCHDOG: list = []

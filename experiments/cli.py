@@ -61,13 +61,15 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
 
 
 def main(argv: list[str] | None = None) -> int:
-    import signal
-
-    from ._interrupt import exit_interrupted, install_run_handler, interrupted
+    from ._interrupt import exit_interrupted, install_run_handler, interrupted, restore_run_handler
 
     previous = install_run_handler()
     try:
-        return _main(argv)
+        code = _main(argv)
+        # a Ctrl-C that Python swallowed (raised in a destructor or a callback) still ends
+        # the command as interrupted, never with its ordinary exit code (130: the command
+        # has said so itself, e.g. the DOE's "N finished runs are stored")
+        return exit_interrupted() if interrupted() and code != 130 else code
     except KeyboardInterrupt:
         return exit_interrupted()
     except BrokenPipeError:  # e.g. `bridgelife ... | head`
@@ -77,8 +79,7 @@ def main(argv: list[str] | None = None) -> int:
             return exit_interrupted()
         raise
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGINT, previous)
+        restore_run_handler(previous)
 
 
 def _main(argv: list[str] | None) -> int:

@@ -215,3 +215,30 @@ def test_a_forced_exit_removes_the_temporary_files(tmp_path):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 130 and r.stderr == "bridgelife: interrupted\n"
     assert not tmp.exists()
+
+
+def test_ctrl_c_inside_a_callback_is_not_lost_nor_a_traceback(monkeypatch, capsys):
+    """Python only reports ("Exception ignored in ...", a traceback) a KeyboardInterrupt
+    raised in a destructor or a ctypes callback (numba's cache callback, when Ctrl-C lands
+    while a kernel loads): the command then went on and could end 0. It must say the one
+    line and return 130."""
+    import gc
+
+    from experiments import _interrupt, cli
+
+    monkeypatch.setattr(_interrupt, "GRACE_S", 1e6)  # no forced exit of the test process
+
+    class Loads:
+        def __del__(self):
+            signal.raise_signal(signal.SIGINT)  # the handler runs in here: raises here
+            sum(range(10))
+
+    def command(argv):
+        Loads()
+        gc.collect()
+        return 0
+
+    monkeypatch.setattr(cli, "_main", command)
+    assert main([]) == 130
+    err = capsys.readouterr().err
+    assert err.strip().splitlines() == ["bridgelife: interrupted"], err
