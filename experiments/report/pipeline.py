@@ -195,11 +195,13 @@ def _prepare_out(out: Path) -> None:
         p = out / name
         if not (p.exists() or p.is_symlink()):
             continue
-        try:
-            with open(p, "rb") as f:
-                ours = p.is_file() and not p.is_symlink() and mark in f.read(1 << 16)
-        except OSError:
-            ours = False
+        ours = False
+        if p.is_file() and not p.is_symlink():  # never open a FIFO or device: it may block
+            try:
+                with open(p, "rb") as f:
+                    ours = mark in f.read(1 << 16)
+            except OSError:
+                pass
         if not ours:
             raise InputError(
                 f"{str(p)!r} was not written by bridgelife; it was left untouched "

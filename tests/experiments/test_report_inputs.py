@@ -119,3 +119,33 @@ def test_seed_option_reaches_the_pipeline(tmp_path, monkeypatch):
         with pytest.raises(SystemExit):
             main(argv)
     assert seen == [7, None]
+
+
+@pytest.mark.parametrize("name", ["model.pt", "report.html"])
+def test_a_fifo_in_place_of_a_report_file_is_refused_without_blocking(tmp_path, name):
+    # opening a named pipe to look for the mark waited for a writer: the report hung
+    import os
+    import threading
+
+    from experiments.report.pipeline import _prepare_out
+    from physics.errors import InputError
+
+    fifo = tmp_path / name
+    os.mkfifo(fifo)
+    seen = []
+
+    def prepare():
+        try:
+            _prepare_out(tmp_path)
+        except InputError as e:
+            seen.append(str(e))
+
+    t = threading.Thread(target=prepare, daemon=True)
+    t.start()
+    t.join(5.0)
+    if t.is_alive():  # release the reader that blocked in open()
+        os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
+        t.join(5.0)
+        pytest.fail("_prepare_out blocked opening a FIFO")
+    assert len(seen) == 1 and name in seen[0] and "untouched" in seen[0]
+    assert fifo.is_fifo() and sorted(p.name for p in tmp_path.iterdir()) == [name]
