@@ -262,6 +262,31 @@ class RunStore:
         if self._con is not None:
             self._con.close()
             self._con = None
+            if self.readonly:
+                self._tidy_wal()
+
+    def _tidy_wal(self) -> None:
+        """Remove the -wal / -shm files a read-only connection leaves behind.
+
+        SQLite deletes them when the last connection closes, but only a connection that
+        may write can; so a read-only open (``doe status``, ``train``) of a store that
+        nobody else has open would leave them. A brief writable connection, when the
+        file and its folder are writable, closes the store as a writer would: it
+        checkpoints (the same rows, moved into the main file) and removes them; with
+        another connection still open it changes nothing."""
+        if not Path(f"{self.path}-wal").exists():
+            return
+        mode = stat.S_IMODE(os.stat(self.path).st_mode)
+        if not (mode & stat.S_IWUSR) or not os.access(self.path.parent, os.W_OK):
+            return  # read-only by its permission bits (as the store reads them, even as root)
+        try:
+            con = self._connect("rw")
+            try:
+                con.execute("SELECT count(*) FROM meta").fetchone()
+            finally:
+                con.close()
+        except sqlite3.Error:
+            pass  # locked or gone: leaving the files is harmless
 
     def __enter__(self) -> RunStore:
         return self

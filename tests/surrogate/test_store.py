@@ -3,6 +3,7 @@
 import multiprocessing as mp
 import os
 import stat
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -84,11 +85,13 @@ def test_read_only_store(tmp_path):
     with RunStore(f, "v1") as st:
         _put(st, 1)
     os.chmod(f, stat.S_IRUSR | stat.S_IRGRP)
+    before = f.read_bytes()
     try:
         with RunStore(f, "v1") as st:
             assert st.readonly and st.counts()["ok"] == 1
             with pytest.raises(physics.InputError, match="read-only"):
                 _put(st, 2)
+        assert f.read_bytes() == before  # not even tidied by a writable connection (root)
     finally:
         os.chmod(f, stat.S_IRUSR | stat.S_IWUSR)
 
@@ -113,3 +116,18 @@ def test_concurrent_writers_do_not_corrupt(tmp_path):
         df = st.to_frame()
         assert len(df) == 250 and df.key.is_unique
         assert st._con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+
+
+def test_read_only_open_leaves_no_wal_files(tmp_path):
+    p = tmp_path / "s.sqlite"
+    with RunStore(p, "v1"):
+        pass
+    with RunStore(p, readonly=True) as st:
+        assert st.counts()["ok"] == 0
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["s.sqlite"]
+    writer = RunStore(p, "v1")  # while another connection is open, they stay (they are its)
+    with RunStore(p, readonly=True) as st:
+        st.counts()
+    assert Path(f"{p}-wal").exists()
+    writer.close()
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["s.sqlite"]
