@@ -23,6 +23,8 @@ import numpy as np
 
 from physics.errors import InputError
 
+from .store import temporary_beside
+
 __all__ = ["save_model", "load_model", "FORMAT"]
 
 FORMAT = "bridgelife-stress-surrogate/1"
@@ -101,7 +103,8 @@ def save_model(model, path) -> None:
         "sha256": _checksum(meta_json, state),
     }
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
+    # a name of its own: a file called "<name>.tmp" beside it may be someone else's
+    tmp = temporary_beside(path)
     try:
         torch.save(blob, tmp)
         os.replace(tmp, path)

@@ -39,7 +39,7 @@ from pathlib import Path
 
 from physics.errors import InputError
 
-__all__ = ["RunStore", "run_key", "new_owner", "SCHEMA_VERSION"]
+__all__ = ["RunStore", "run_key", "new_owner", "SCHEMA_VERSION", "temporary_beside"]
 
 log = logging.getLogger(__name__)
 
@@ -63,6 +63,12 @@ CREATE TABLE IF NOT EXISTS runs (
 """
 _CLAIMS = """CREATE TABLE IF NOT EXISTS claims (
     key TEXT PRIMARY KEY, owner TEXT NOT NULL, expires_unix REAL NOT NULL)"""
+
+
+def temporary_beside(path: Path) -> Path:
+    """A temporary file name in ``path``'s folder that no one else's file can have
+    (``.<name>.<pid>.<random>.tmp``): written there, then renamed over ``path``."""
+    return path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
 
 
 def run_key(inputs: dict, seed: int, model_version: str) -> str:
@@ -203,7 +209,7 @@ class RunStore:
 
     def _create(self) -> None:
         """Build an empty store beside ``path`` and link it into place (atomic, no overwrite)."""
-        tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+        tmp = temporary_beside(self.path)
         try:
             con = sqlite3.connect(tmp, isolation_level=None)
             try:
@@ -469,7 +475,7 @@ class RunStore:
     def export_parquet(self, path: str | Path) -> int:
         """Write the successful runs to a parquet file; returns the row count."""
         df = self.to_frame()
-        tmp = Path(str(path) + ".tmp")
+        tmp = temporary_beside(Path(path))
         try:
             df.to_parquet(tmp, index=False)
             os.replace(tmp, path)

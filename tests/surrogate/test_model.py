@@ -249,3 +249,11 @@ def test_saved_file_carries_the_mark_the_report_recognises(model, tmp_path):
     p = tmp_path / "model.pt"
     model.save(p)
     assert _OWN_FILES["model.pt"] in p.read_bytes()[: 1 << 16]
+
+
+def test_save_leaves_a_file_named_like_its_temporary_alone(model, tmp_path):
+    p = tmp_path / "model.pt"
+    (tmp_path / "model.pt.tmp").write_bytes(b"someone else's")
+    model.save(p)
+    assert (tmp_path / "model.pt.tmp").read_bytes() == b"someone else's"
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["model.pt", "model.pt.tmp"]

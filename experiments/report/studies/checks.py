@@ -31,11 +31,19 @@ def _copy_store(src, dst) -> None:
     """SQLite online backup of the DOE store into ``dst`` (when ``dst`` does not exist yet)."""
     if dst.exists():
         return
-    tmp = dst.with_name(dst.name + ".tmp")
-    tmp.unlink(missing_ok=True)
-    with sqlite3.connect(src) as a, sqlite3.connect(tmp) as b:
-        a.backup(b)
-    tmp.replace(dst)
+    from surrogate.store import temporary_beside
+
+    tmp = temporary_beside(dst)
+    try:
+        a, b = sqlite3.connect(src), sqlite3.connect(tmp)
+        try:
+            a.backup(b)
+        finally:
+            a.close()
+            b.close()
+        tmp.replace(dst)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def run_checks(ctx) -> dict:
