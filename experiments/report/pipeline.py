@@ -175,6 +175,10 @@ _OWN_FILES = {"report.html": b"by bridgelife report", "report.md": b"by bridgeli
               "summary.json": b'"generated_utc"', "model.pt": b"bridgelife-stress-surrogate/"}
 
 
+#: The run stores the report keeps in its folder (each checked up front, see _prepare_out).
+_STORES = ("runs.sqlite", "points.sqlite", "validation.sqlite", "checks.sqlite")
+
+
 def _prepare_out(out: Path) -> None:
     """Create the output folder; refuse (before any work) a file, a folder that cannot be
     written, or a report.html / report.md / summary.json / model.pt that bridgelife did
@@ -191,6 +195,16 @@ def _prepare_out(out: Path) -> None:
         raise InputError(f"cannot create the output folder {str(out)!r}: {e.strerror}") from None
     if not os.access(out, os.W_OK | os.X_OK):
         raise InputError(f"the output folder {str(out)!r} is not writable")
+    from surrogate.store import RunStore
+
+    for name in _STORES:  # a foreign SQLite file would be refused only after earlier stages
+        p = out / name
+        if p.exists() or p.is_symlink():
+            if not p.is_file():
+                raise InputError(f"{str(p)!r} is not a run store file; it was left untouched "
+                                 "(move it or choose another --out)")
+            if p.stat().st_size > 0:
+                RunStore(p, readonly=True).close()  # refuses a foreign file, touching nothing
     for name, mark in _OWN_FILES.items():
         p = out / name
         if not (p.exists() or p.is_symlink()):

@@ -149,3 +149,21 @@ def test_a_fifo_in_place_of_a_report_file_is_refused_without_blocking(tmp_path, 
         pytest.fail("_prepare_out blocked opening a FIFO")
     assert len(seen) == 1 and name in seen[0] and "untouched" in seen[0]
     assert fifo.is_fifo() and sorted(p.name for p in tmp_path.iterdir()) == [name]
+
+
+@pytest.mark.parametrize("name", ["runs.sqlite", "validation.sqlite", "points.sqlite",
+                                  "checks.sqlite"])
+def test_foreign_store_refused_before_work(tmp_path, capsys, name):
+    import sqlite3
+
+    foreign = tmp_path / name
+    con = sqlite3.connect(foreign)
+    con.execute("CREATE TABLE mine (x)")
+    con.commit()
+    con.close()
+    before = foreign.read_bytes()
+    rc, err = _run(tmp_path, capsys)
+    assert rc == 2
+    assert err.count("\n") == 1 and name in err and "untouched" in err
+    assert foreign.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]  # no work done
