@@ -263,6 +263,16 @@ def integrate(
     nb = blocks.shape[0]
     order = np.argsort(n_steps, kind="mergesort")
     n_groups = (nb + LANES - 1) // LANES
+    if n_groups == 1:  # one group: in this thread (a prange would wake the thread pool,
+        lanes = np.empty(LANES, np.int64)  # ms on a busy machine for a sub-ms crossing)
+        for ln in range(LANES):
+            lanes[ln] = order[min(ln, nb - 1)]
+        _integrate_group(
+            lanes, nb, dts, n_steps, record_every, omega, zeta, blocks, line_of, le,
+            span, smodal, minv_k, minv_c, minv_tt, tmap, kt, ct, ps, wx, track, speed, x0,
+            y0, rg, drg, gx0, gdx, out_stress, out_force, out_q, out_min_force, abort,
+        )  # fmt: skip
+        return
     for g in prange(n_groups):
         lanes = np.empty(LANES, np.int64)
         n_real = min(LANES, nb - g * LANES)

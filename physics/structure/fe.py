@@ -136,6 +136,10 @@ def _rod_mass(m: float, length: float) -> np.ndarray:
     return (m * length / 6.0) * np.array([[2.0, 1.0], [1.0, 2.0]])
 
 
+#: Row and column positions of an n x n element matrix's entries in row-major order.
+_BLOCK_INDEX = {n: (np.repeat(np.arange(n), n), np.tile(np.arange(n), n)) for n in (2, 4)}
+
+
 def assemble(spec: GrillageSpec) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     """Global stiffness and mass matrices (all DOFs, no supports applied)."""
     rows: list[np.ndarray] = []
@@ -145,8 +149,9 @@ def assemble(spec: GrillageSpec) -> tuple[sp.csr_matrix, sp.csr_matrix]:
 
     def add(dofs: list[int], ke: np.ndarray, me: np.ndarray | None) -> None:
         d = np.asarray(dofs)
-        rows.append(np.repeat(d, len(d)))
-        cols.append(np.tile(d, len(d)))
+        r, c = _BLOCK_INDEX[len(d)]  # row-major pairs: np.repeat(d, n), np.tile(d, n)
+        rows.append(d[r])
+        cols.append(d[c])
         kv.append(ke.ravel())
         mv.append(np.zeros(ke.size) if me is None else me.ravel())
 

@@ -129,6 +129,22 @@ def _point_row(spec: GrillageSpec, girder: int, x_m: float, derivative: int) -> 
     return row
 
 
+_BLAS: list = []
+
+
+def _one_blas_thread():
+    """Context: the BLAS libraries loaded now limited to one thread (eigenvectors then do
+    not depend on the thread count, so modal models are bitwise equal across processes).
+    The libraries are found once per process (threadpoolctl's scan costs ~2 ms a call)."""
+    from threadpoolctl import ThreadpoolController
+
+    if not _BLAS:
+        import scipy.linalg  # noqa: F401 - its BLAS is what the modal build uses
+
+        _BLAS.append(ThreadpoolController())
+    return _BLAS[0].limit(limits=1, user_api="blas")
+
+
 def build_modal_model(spec: GrillageSpec, details: tuple[Detail, ...] = (), **kw) -> ModalModel:
     """Assemble, constrain (simple supports), solve the eigenproblem and precompute stress shapes.
 
@@ -137,9 +153,7 @@ def build_modal_model(spec: GrillageSpec, details: tuple[Detail, ...] = (), **kw
     process: a DOE run on a Dask worker (one thread) equals the same run here.
     Keyword arguments are those of :func:`_build_modal_model`.
     """
-    from threadpoolctl import threadpool_limits
-
-    with threadpool_limits(limits=1, user_api="blas"):
+    with _one_blas_thread():
         return _build_modal_model(spec, details, **kw)
 
 
@@ -227,9 +241,7 @@ def _build_modal_model(
 
 def static_stress_influence(spec: GrillageSpec, details: tuple[Detail, ...]) -> np.ndarray:
     """``K^-1 s^T`` for each detail, shape (n_girders, n_nodes, 3, n_details); no eigen-solve."""
-    from threadpoolctl import threadpool_limits
-
-    with threadpool_limits(limits=1, user_api="blas"):
+    with _one_blas_thread():
         return _static_stress_influence(spec, details)
 
 
