@@ -339,6 +339,14 @@ MUTANTS: tuple[Mutant, ...] = (
         "Chaboche alpha with sigma_a = S instead of S/2",
     ),
     Mutant(
+        "kernel-one-group-lanes",
+        "physics/dynamics/_kernel.py",
+        "            lanes[ln] = order[min(ln, nb - 1)]",
+        "            lanes[ln] = order[0]",
+        ("tests/physics/test_kernel.py",),
+        "a batch of one lane group integrates its first crossing in every lane",
+    ),
+    Mutant(
         "kernel-ignores-abort",
         "physics/dynamics/_kernel.py",
         "if n % ABORT_EVERY == 0 and abort[0] != 0:",

@@ -56,6 +56,11 @@ def test_a_crossing_alone_equals_it_in_any_lane_group(paper_bridge, hs20):
         assert_array_equal(batch[i].stress, one.stress)  # bitwise
         assert_array_equal(batch[i].tyre_force, one.tyre_force)
         assert batch[i].min_tyre_force_n == one.min_tyre_force_n
+    # three crossings: one group, integrated in the calling thread (no prange)
+    small = physics.simulate_batch(paper_bridge, hs20, roads[:3], speeds[:3], lane=[0, 1, 0])
+    for i in range(3):
+        assert_array_equal(small[i].stress, batch[i].stress)
+        assert_array_equal(small[i].tyre_force, batch[i].tyre_force)
 
 
 _CHILD = """
