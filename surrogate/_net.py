@@ -8,6 +8,16 @@ Every output form is a mixture of bivariate Gaussians over y = (ln D_p, ln N_c):
   predicting their equal-weight mixture (deep ensemble, Lakshminarayanan et al. 2017).
 
 So the moments, the likelihood, the predictive CDF and sampling share one code path.
+
+Optional speed features (``harmonics`` K > 0): the speed enters as 1/v, and the
+network also sees sin(pi k u), cos(pi k u), k = 1..K, of the crossing phase
+u = (theta - theta_lo) / (theta_hi - theta_lo), theta = r(C) / v, where
+r(C) = 1 + sum_i b_i (C / 1 mm)^i is the fundamental frequency of the corroded bridge over
+the pristine one (``ratio`` = (b_1, b_2, ...)) and theta_lo, theta_hi span the training
+runs. theta is proportional to the number of periods of the bridge's first mode during a
+crossing, in which the dynamic amplification oscillates (about six periods over 10-30 m/s
+on the paper bridge): an MLP on the plain speed learns those wiggles slowly (spectral bias)
+and smooths them away.
 The members' weights are stacked in ``(M, fan_in, fan_out)`` tensors and evaluated
 with one batched matrix product, so an ensemble costs one pass, not ``M``.
 
@@ -65,6 +75,10 @@ class MixtureNet(nn.Module):
     hidden : widths of the hidden layers.
     n_members, n_components : M networks with K components each.
     seed : seed of the initial weights.
+    harmonics : K harmonics of the crossing phase (0: none; see the module docstring);
+        with K > 0, ``speed_col`` is the speed column (it then enters as 1/v, and
+        ``x_offset``/``x_scale`` of that column apply to 1/v), ``pen_col`` the corrosion
+        penetration column (µm; None: r = 1) and ``ratio`` the coefficients b_i of r(C).
     """
 
     def __init__(
@@ -74,6 +88,11 @@ class MixtureNet(nn.Module):
         n_members: int = 1,
         n_components: int = 1,
         seed: int = 0,
+        *,
+        harmonics: int = 0,
+        speed_col: int | None = None,
+        pen_col: int | None = None,
+        ratio: tuple[float, ...] = (),
     ):
         super().__init__()
         self.n_levels = [int(k) for k in n_levels]
@@ -86,7 +105,15 @@ class MixtureNet(nn.Module):
         self.register_buffer("y_scale", torch.ones(2))
         self._cont = [j for j, k in enumerate(self.n_levels) if k == 0]
         self._cat = [j for j, k in enumerate(self.n_levels) if k > 0]
-        width = len(self._cont) + sum(self.n_levels[j] for j in self._cat)
+        self.harmonics = int(harmonics)
+        self.speed_col, self.pen_col = speed_col, pen_col
+        self.ratio = tuple(float(b) for b in ratio)
+        if self.harmonics:
+            if speed_col not in self._cont or (pen_col is not None and pen_col not in self._cont):
+                raise ValueError("speed_col and pen_col must be continuous input columns")
+            self.register_buffer("phase_range", torch.tensor([0.0, 1.0]))
+            self.register_buffer("harmonic_freq", math.pi * torch.arange(1.0, self.harmonics + 1))
+        width = len(self._cont) + 2 * self.harmonics + sum(self.n_levels[j] for j in self._cat)
         gen = torch.Generator().manual_seed(int(seed))
         layers = []
         for h in hidden:
@@ -94,6 +121,32 @@ class MixtureNet(nn.Module):
             width = int(h)
         self.hidden = nn.ModuleList(layers)
         self.head = _Linear(self.n_members, width, self.n_components * _N_PAR, gen)
+
+    def phase(self, x: torch.Tensor) -> torch.Tensor:
+        """theta = r(C) / v of each row (s/m), shape (n,) (only with ``harmonics``)."""
+        theta = 1.0 / x[:, self.speed_col]
+        if self.pen_col is not None and self.ratio:
+            c = x[:, self.pen_col] * 1e-3  # µm -> mm
+            r = torch.zeros_like(c)
+            for b in reversed(self.ratio):  # Horner: r - 1 = c (b1 + c (b2 + ...))
+                r = (r + b) * c
+            theta = theta * (1.0 + r)
+        return theta
+
+    def _continuous(self, x: torch.Tensor):
+        """(features, offsets, scales) of the continuous block of the first layer's input:
+        the continuous inputs (the speed as 1/v with ``harmonics``), then the sin and cos
+        of the crossing phase's harmonics (offset 0, scale 1)."""
+        cont = self._cont
+        off, sc = self.x_offset[cont], self.x_scale[cont]
+        if not self.harmonics:
+            return x[:, cont], off, sc
+        cols = [1.0 / x[:, j] if j == self.speed_col else x[:, j] for j in cont]
+        lo, hi = self.phase_range[0], self.phase_range[1]
+        ang = ((self.phase(x) - lo) / (hi - lo))[:, None] * self.harmonic_freq
+        f = torch.cat([torch.stack(cols, 1), torch.sin(ang), torch.cos(ang)], dim=1)
+        k2 = 2 * self.harmonics
+        return f, torch.cat([off, off.new_zeros(k2)]), torch.cat([sc, sc.new_ones(k2)])
 
     def _first_layer(self, x: torch.Tensor) -> torch.Tensor:
         """Pre-activation of the first hidden layer, (M, n, h).
@@ -105,11 +158,10 @@ class MixtureNet(nn.Module):
         """
         layer = self.hidden[0]
         w, b = layer.weight, layer.bias[:, 0, :]
-        cont = self._cont
-        nc = len(cont)
-        sc = self.x_scale[cont]
+        xc, off, sc = self._continuous(x)
+        nc = xc.shape[1]
         wc = w[:, :nc, :] / sc[None, :, None]
-        table = (b - torch.einsum("c,mch->mh", self.x_offset[cont] / sc, w[:, :nc, :]))[:, None]
+        table = (b - torch.einsum("c,mch->mh", off / sc, w[:, :nc, :]))[:, None]
         code = torch.zeros(x.shape[0], dtype=torch.long, device=x.device)
         start = nc
         for j in self._cat:
@@ -118,7 +170,7 @@ class MixtureNet(nn.Module):
             table = (table[:, :, None, :] + rows[:, None, :, :]).flatten(1, 2)
             code = code * k + x[:, j].round().long()
             start += k
-        xc = x[:, cont].unsqueeze(0).expand(self.n_members, -1, -1)
+        xc = xc.unsqueeze(0).expand(self.n_members, -1, -1)
         return torch.baddbmm(table[:, code, :], xc, wc)
 
     def design(self, x: torch.Tensor) -> torch.Tensor:
@@ -127,8 +179,8 @@ class MixtureNet(nn.Module):
         Training evaluates it once for all runs (the scalers are fixed while training) and
         passes it with ``design=True``: fewer operations per step than the folded path.
         """
-        cont = self._cont
-        parts = [(x[:, cont] - self.x_offset[cont]) / self.x_scale[cont]]
+        xc, off, sc = self._continuous(x)
+        parts = [(xc - off) / sc]
         for j in self._cat:
             parts.append(nn.functional.one_hot(x[:, j].round().long(), self.n_levels[j]))
         return torch.cat([p.to(x.dtype) for p in parts], dim=1)

@@ -96,6 +96,12 @@ def _check_warm_start(model, warm_start, version) -> None:
             f"warm_start was trained on physics model version {warm_start.model_version_}, "
             f"these runs are version {version}"
         )
+    for k in ("speed_harmonics", "frequency_ratio"):
+        if getattr(model, k) != getattr(warm_start, k):
+            raise InputError(
+                f"warm_start has {k} = {getattr(warm_start, k)!r}, this model "
+                f"{getattr(model, k)!r}: other input features; train from scratch"
+            )
     if float(model.m) != float(warm_start.m_):
         raise InputError(
             f"warm_start was trained with m = {warm_start.m_}, this model has m = {model.m}: "
@@ -154,6 +160,25 @@ def _bounds(df, names, levels, warm_start) -> dict:
     return bounds
 
 
+def _check_speed_features(model, bounds) -> None:
+    """With ``speed_harmonics``: speeds > 0 (they enter as 1/v) and a frequency ratio
+    r(C) > 0 over the training box."""
+    if not int(model.speed_harmonics):
+        return
+    if bounds["speed_mps"][0] <= 0:
+        raise InputError(
+            f"speed_harmonics needs speeds > 0 (the speed enters as 1/v), got a minimum of "
+            f"{bounds['speed_mps'][0]} m/s"
+        )
+    c = np.linspace(*bounds["penetration_um"], 101) * 1e-3
+    r = 1.0 + sum(b * c ** (i + 1) for i, b in enumerate(model.frequency_ratio))
+    if np.min(r) <= 0:
+        raise InputError(
+            f"frequency_ratio {tuple(model.frequency_ratio)} gives a frequency ratio <= 0 "
+            f"inside the training box (penetration up to {bounds['penetration_um'][1]} µm)"
+        )
+
+
 def prepare_training(model, df, warm_start=None) -> TrainData:
     """Check and encode the runs a :class:`surrogate.StressSurrogate` is fitted on.
 
@@ -187,6 +212,7 @@ def prepare_training(model, df, warm_start=None) -> TrainData:
     x, n = encode_inputs(df, names, levels, strict=False)
     y_d, y_n = log_targets(df, float(model.m))
     bounds = _bounds(df, names, levels, warm_start)
+    _check_speed_features(model, bounds)
     groups, keys = point_keys(df, names)
     run_keys = (
         df["key"].astype(str).tolist()
@@ -217,7 +243,14 @@ def _new_net(model, data: TrainData, warm_start):
 
     m_members, k = model.mixture_shape()
     n_levels = [len(data.levels[c]) if c in data.levels else 0 for c in data.names]
-    net = MixtureNet(n_levels, model.hidden, m_members, k, seed=int(model.random_state))
+    net = MixtureNet(
+        n_levels,
+        model.hidden,
+        m_members,
+        k,
+        seed=int(model.random_state),
+        **model.net_options(data.names),
+    )
     if warm_start is not None:
         try:
             net.load_state_dict(warm_start.net_.state_dict())
@@ -230,8 +263,14 @@ def _new_net(model, data: TrainData, warm_start):
     with torch.no_grad():
         for j in cont:
             lo, hi = data.bounds[data.names[j]]
+            if j == net.speed_col:  # the speed enters as 1/v
+                lo, hi = 1.0 / hi, 1.0 / lo
             net.x_offset[j] = 0.5 * (lo + hi)
             net.x_scale[j] = 0.5 * (hi - lo) if hi > lo else 1.0
+        if net.harmonics:
+            theta = net.phase(torch.from_numpy(data.x))
+            lo, hi = float(theta.min()), float(theta.max())
+            net.phase_range.copy_(torch.tensor([lo, hi if hi > lo else lo + 1.0]))
         net.y_offset.copy_(torch.tensor([data.y_d.mean(), data.y_n.mean()]))
         net.y_scale.copy_(torch.tensor([max(data.y_d.std(), 1e-6), max(data.y_n.std(), 1e-6)]))
     return net

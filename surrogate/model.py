@@ -85,6 +85,12 @@ class StressSurrogate:
     refit : retrain on all points for the selected epoch count after selection.
     m : S-N slope of D_p = N_c S_re^m (the scenario's ``[cycles] m``).
     random_state : seed of the split, the initial weights and the mini-batch order.
+    speed_harmonics : K > 0: the speed enters as 1/v, and the network also sees K
+        harmonics (sin, cos) of the crossing phase r(C) / v (see :mod:`surrogate._net`);
+        0: the plain speed.
+    frequency_ratio : coefficients (b_1, b_2, ...) of the first-mode frequency of the
+        corroded bridge over the pristine one, r(C) = 1 + sum_i b_i (C / 1 mm)^i, C the
+        corrosion penetration (empty: r = 1); only with ``speed_harmonics``.
 
     Attributes
     ----------
@@ -116,6 +122,8 @@ class StressSurrogate:
         refit: bool = True,
         m: float = 3.0,
         random_state: int = 0,
+        speed_harmonics: int = 0,
+        frequency_ratio: tuple[float, ...] = (),
     ):
         self.form = form
         self.hidden = tuple(hidden)
@@ -130,12 +138,14 @@ class StressSurrogate:
         self.refit = refit
         self.m = m
         self.random_state = random_state
+        self.speed_harmonics = speed_harmonics
+        self.frequency_ratio = tuple(frequency_ratio)
 
     # -- parameters ------------------------------------------------------------------------
     def get_params(self) -> dict:
         keys = (
             "form hidden n_components n_members epochs patience batch_size learning_rate weight_decay "
-            "validation_fraction refit m random_state"
+            "validation_fraction refit m random_state speed_harmonics frequency_ratio"
         ).split()
         return {k: getattr(self, k) for k in keys}
 
@@ -153,11 +163,28 @@ class StressSurrogate:
             raise InputError(
                 f"validation_fraction must be in [0, 1), got {self.validation_fraction}"
             )
+        if isinstance(self.speed_harmonics, bool) or int(self.speed_harmonics) < 0:
+            raise InputError(f"speed_harmonics must be >= 0, got {self.speed_harmonics}")
+        if self.frequency_ratio and not int(self.speed_harmonics):
+            raise InputError("frequency_ratio needs speed_harmonics > 0 (it sets their phase)")
+        if not all(np.isfinite(float(b)) for b in self.frequency_ratio):
+            raise InputError(f"frequency_ratio must be finite, got {self.frequency_ratio}")
         if not (self.learning_rate > 0 and self.weight_decay >= 0 and self.m > 0):
             raise InputError(
                 f"need learning_rate > 0, weight_decay >= 0, m > 0; got {self.learning_rate}, "
                 f"{self.weight_decay}, {self.m}"
             )
+
+    def net_options(self, names: list[str]) -> dict:
+        """Keyword arguments of :class:`surrogate._net.MixtureNet` for the speed features."""
+        if not int(self.speed_harmonics):
+            return {}
+        return {
+            "harmonics": int(self.speed_harmonics),
+            "speed_col": names.index("speed_mps"),
+            "pen_col": names.index("penetration_um"),
+            "ratio": tuple(float(b) for b in self.frequency_ratio),
+        }
 
     def mixture_shape(self) -> tuple[int, int]:
         """(members, components) of the output mixture for this ``form``."""

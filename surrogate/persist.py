@@ -190,9 +190,14 @@ def load_model(cls, path, *, scenario=None, store=None):
     _expect_version(meta, path, scenario, store)
     p = dict(meta["params"])
     p["hidden"] = tuple(p["hidden"])
+    p["frequency_ratio"] = tuple(p.get("frequency_ratio", ()))
     model = cls(**p)
     mm, k = model.mixture_shape()
-    net = MixtureNet(meta["n_levels"], model.hidden, mm, k)
+    try:
+        opts = model.net_options(list(meta["input_names"]))
+    except ValueError:
+        raise InputError(f"model file {str(path)!r}: speed features without speed inputs") from None
+    net = MixtureNet(meta["n_levels"], model.hidden, mm, k, **opts)
     try:
         net.load_state_dict(blob["state"])
     except RuntimeError as e:

@@ -33,6 +33,10 @@ class SurrogateConfig:
     validation_points, validation_replicates : the fresh validation DOE of ``bridgelife
         train`` (points x road-phase replicates; 0 points: none).
     validation_seed : design seed of that DOE (distinct from ``[doe] seed``: fresh points).
+    speed_harmonics, frequency_ratio : speed features of the network (see
+        :class:`surrogate.StressSurrogate`): harmonics of the crossing phase r(C) / v and the
+        coefficients of r(C), the first-mode frequency of the corroded bridge over the
+        pristine one (C in mm).
     baselines : also fit the quadratic response surface and the GP and report them.
     gp_max_runs : runs the GP baseline uses at most (its cost grows as n^3).
     """
@@ -49,6 +53,8 @@ class SurrogateConfig:
     validation_fraction: float = 0.2
     refit: bool = True
     seed: int = 0
+    speed_harmonics: int = 0
+    frequency_ratio: tuple[float, ...] = ()
     validation_points: int = 32
     validation_replicates: int = 32
     validation_seed: int = 9021
@@ -70,6 +76,10 @@ class SurrogateConfig:
                 f"need validation_points >= 0 and validation_replicates >= 2, got "
                 f"{self.validation_points}, {self.validation_replicates}"
             )
+        if int(self.speed_harmonics) < 0:
+            raise ConfigError(f"speed_harmonics must be >= 0, got {self.speed_harmonics}")
+        if self.frequency_ratio and not int(self.speed_harmonics):
+            raise ConfigError("frequency_ratio needs speed_harmonics > 0 (it sets their phase)")
         if not 0.0 <= self.validation_fraction < 1.0:
             raise ConfigError(
                 f"validation_fraction must be in [0, 1), got {self.validation_fraction}"
@@ -129,6 +139,8 @@ class SurrogateConfig:
             "validation_fraction": num,
             "refit": (bool,),
             "seed": (int,),
+            "speed_harmonics": (int,),
+            "frequency_ratio": (list,),
             "validation_points": (int,),
             "validation_replicates": (int,),
             "validation_seed": (int,),
@@ -141,6 +153,12 @@ class SurrogateConfig:
                 if not all(isinstance(x, int) and not isinstance(x, bool) for x in v):
                     raise ConfigError(f"[surrogate] hidden must be a list of integers, got {v!r}")
                 table[k] = tuple(v)
+            elif k == "frequency_ratio":
+                if not all(isinstance(x, num) and not isinstance(x, bool) for x in v):
+                    raise ConfigError(
+                        f"[surrogate] frequency_ratio must be a list of numbers, got {v!r}"
+                    )
+                table[k] = tuple(float(x) for x in v)
             elif allowed[k] is num:
                 table[k] = float(v)
         table.update({k: v for k, v in overrides.items() if v is not None})

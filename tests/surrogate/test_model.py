@@ -240,3 +240,77 @@ def test_quick_preset_learns_the_physics(quick, tmp_path):
         # a broken model (e.g. lanes swapped, inputs unscaled) falls far below 0.9
         assert m["r2_noise_corrected"] > 0.9, (lane, m)
         assert abs(m["coverage_90"] - 0.9) < 0.06, (lane, m)
+
+
+@pytest.fixture(scope="module")
+def harmonic_model(runs):
+    """A small surrogate with four harmonics of the crossing phase r(C) / v."""
+    kw = dict(hidden=(16,), epochs=30, random_state=3)
+    return StressSurrogate(**kw, speed_harmonics=4, frequency_ratio=(-0.03, -0.004)).fit(runs)
+
+
+def test_speed_harmonics_features(harmonic_model, runs):
+    """The speed enters as 1/v beside sin/cos(pi k u) of the crossing phase
+    u = (r(C)/v - lo) / (hi - lo), u spanning [0, 1] on the training runs; the folded
+    first layer, the training design rows and the explicit product agree."""
+    from surrogate._inputs import encode_inputs
+
+    m = harmonic_model
+    net = m.net_
+    x, _ = encode_inputs(runs[m.input_names_], m.input_names_, m.levels_)
+    xt = torch.from_numpy(x)
+    v, c = runs.speed_mps.to_numpy(), runs.penetration_um.to_numpy() * 1e-3
+    theta = (1 - 0.03 * c - 0.004 * c**2) / v
+    assert_allclose(net.phase(xt).numpy(), theta, rtol=1e-5)
+    assert_allclose(net.phase_range.numpy(), [theta.min(), theta.max()], rtol=1e-5)
+    u = (theta - theta.min()) / (theta.max() - theta.min())
+    k = np.arange(1, 5)
+    inv = 1 / v
+    lo, hi = 1 / m.bounds_["speed_mps"][1], 1 / m.bounds_["speed_mps"][0]
+    cont = [
+        (inv - 0.5 * (lo + hi)) / (0.5 * (hi - lo)),
+        *[(x[:, j] - net.x_offset[j].item()) / net.x_scale[j].item() for j in (1, 2)],
+    ]
+    f = np.column_stack(
+        [*cont, np.sin(np.pi * k * u[:, None]), np.cos(np.pi * k * u[:, None]),
+         np.eye(2)[x[:, 3].astype(int)], np.eye(2)[x[:, 4].astype(int)]]
+    )  # fmt: skip
+    z = net.design(xt)
+    assert z.shape == (len(runs), 3 + 8 + 4)
+    assert_allclose(z.numpy(), f, atol=2e-5)
+    w, b = net.hidden[0].weight[0], net.hidden[0].bias[0, 0]
+    with torch.no_grad():
+        ref = torch.from_numpy(f).float() @ w + b
+        assert_allclose(net._first_layer(xt)[0].numpy(), ref.numpy(), atol=1e-4)
+        a, d = net(xt), net(z, design=True)
+    for key in a:
+        assert_allclose(a[key].numpy(), d[key].numpy(), rtol=1e-5, atol=1e-5)
+
+
+def test_speed_harmonics_roundtrip_and_checks(harmonic_model, model, runs, tmp_path):
+    m = harmonic_model
+    assert m.get_params()["speed_harmonics"] == 4
+    p = tmp_path / "h.pt"
+    m.save(p)
+    back = StressSurrogate.load(p)
+    X = runs[m.input_names_].head(9)
+    assert_allclose(back.predict(X), m.predict(X), rtol=0)
+    assert back.frequency_ratio == (-0.03, -0.004) and back.net_.harmonics == 4
+    # a warm start keeps the features: another count or ratio is refused
+    with pytest.raises(InputError, match="speed_harmonics"):
+        StressSurrogate(hidden=(16,), epochs=1).fit(runs, warm_start=m)
+    with pytest.raises(InputError, match="frequency_ratio"):
+        StressSurrogate(hidden=(16,), epochs=1, speed_harmonics=4).fit(runs, warm_start=m)
+    StressSurrogate(hidden=(16,), epochs=1, **{k: m.get_params()[k] for k in (
+        "speed_harmonics", "frequency_ratio")}).fit(runs, warm_start=m)  # fmt: skip
+    with pytest.raises(InputError, match="speed_harmonics must be >= 0"):
+        StressSurrogate(speed_harmonics=-1).fit(runs)
+    with pytest.raises(InputError, match="needs speed_harmonics"):
+        StressSurrogate(frequency_ratio=(-0.03,)).fit(runs)
+    with pytest.raises(InputError, match="ratio <= 0"):
+        StressSurrogate(epochs=1, speed_harmonics=2, frequency_ratio=(-1.0,)).fit(runs)
+    with pytest.raises(InputError, match="speeds > 0"):
+        StressSurrogate(epochs=1, speed_harmonics=2).fit(
+            runs.assign(speed_mps=runs.speed_mps - 100)
+        )
+    assert model.net_.harmonics == 0 and "phase_range" not in model.net_.state_dict()

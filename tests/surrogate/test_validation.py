@@ -83,6 +83,11 @@ def test_config_defaults_and_estimator_params(quick):
     assert p["m"] == 3.0 and p["random_state"] == cfg.seed and "validation_points" not in p
     assert p["patience"] == cfg.patience > 0
     assert SurrogateConfig(patience=0).estimator_params(3.0)["patience"] is None  # 0: off
+    cfg = SurrogateConfig.from_scenario(
+        _scenario({"speed_harmonics": 6, "frequency_ratio": [-0.03, -0.004]})
+    )
+    p = cfg.estimator_params(3.0)
+    assert p["speed_harmonics"] == 6 and p["frequency_ratio"] == (-0.03, -0.004)
 
 
 @pytest.mark.parametrize(
@@ -98,6 +103,11 @@ def test_config_defaults_and_estimator_params(quick):
         ({"refit": 1}, "refit must be bool"),
         ({"patience": -1}, "patience must be >= 0"),
         ({"patience": 2.0}, "patience must be int"),
+        ({"speed_harmonics": -1}, "speed_harmonics must be >= 0"),
+        ({"speed_harmonics": 2.0}, "speed_harmonics must be int"),
+        ({"frequency_ratio": [-0.03]}, "frequency_ratio needs speed_harmonics"),
+        ({"speed_harmonics": 4, "frequency_ratio": [-0.03, "a"]}, "list of numbers"),
+        ({"speed_harmonics": 4, "frequency_ratio": -0.03}, "frequency_ratio must be list"),
     ],
 )
 def test_config_is_strict(table, match):
