@@ -65,12 +65,15 @@ def point_standard_errors(n: np.ndarray, s2: np.ndarray) -> tuple[np.ndarray, fl
     -------
     se2 : s_j^2 / n_j, with the pooled variance in place of s_j^2 for points with fewer
         than 8 replicates, shape (n_points,).
-    pooled : the pooled within-point variance sum (n_j - 1) s_j^2 / sum (n_j - 1).
+    pooled : the pooled within-point variance sum (n_j - 1) s_j^2 / sum (n_j - 1); NaN
+        when no point has two replicates (a DOE of one run per point: the noise is unknown,
+        so z and the noise-corrected metrics are undefined rather than noise-free).
     """
     n = np.asarray(n, float)
     multi = n > 1
     s2 = np.asarray(s2, float)
-    pooled = float(np.sum((n[multi] - 1) * s2[multi]) / max(np.sum(n[multi] - 1), 1))
+    dof = np.sum(n[multi] - 1)
+    pooled = float(np.sum((n[multi] - 1) * s2[multi]) / dof) if dof > 0 else float("nan")
     return np.where((n >= _MIN_REPS_OWN_SE) & multi, s2, pooled) / n, pooled
 
 

@@ -66,6 +66,16 @@ def test_few_replicates_use_pooled_variance():
     assert m["mean_z2"] == pytest.approx(1.0, abs=0.25)
 
 
+def test_one_replicate_per_point_leaves_the_noise_metrics_undefined():
+    """One run per point: no within-point variance, so z and the noise correction are
+    undefined (None), not computed with zero noise; the raw metrics stay."""
+    y, g, _, mu_hat, _ = _synthetic(reps=1, seed=3)
+    m = point_metrics(y, g, mu_hat, np.zeros_like(y), np.full_like(y, 0.5), np.exp(mu_hat))
+    for k in ("mean_z2", "r2_noise_corrected", "rmse_noise_corrected", "within_point_var"):
+        assert m[k] is None, k
+    assert m["r2_raw"] is not None and m["rmse"] > 0
+
+
 def _scenario(surrogate):
     import tomllib
     from pathlib import Path
