@@ -41,6 +41,21 @@ is the main lever (a third hidden layer helps only from about 8,000 runs on); wi
 epochs and weight decay gain nothing beyond the seed-to-seed scatter (about 0.4). The
 presets, at about 2,000 runs, keep 128x128; with 8,000 runs or more, 64x64x64 is as
 accurate as 128x128x128 at a quarter of its multiply-adds per prediction.
+
+Speed features and the paper preset (issue 9; paper bridge, mean z^2 of the mean ln D_p
+per lane on a fresh 64-point x 32-replicate validation DOE, one thread): the physics mean
+of ln D_p oscillates in speed by about +-0.15 with a period of 2-4 m/s (the number of
+first-mode periods per crossing, f1 L / v, runs from about 13 to 4 over 10-30 m/s), which
+the network on the plain speed smooths away, whatever the training settings: 128x128 on
+512 x 4 runs 6.8 / 12.3, on 2,048 x 4 4.5 / 8.4, on 8,192 x 1 4.5 / 7.5 (epochs, batch,
+learning rate, weight decay and a 3-member ensemble all within the seed scatter of about
+0.4). Harmonics of 1/v (``speed_harmonics`` 12) bring 8,192 x 1 to 2.4 / 3.0; the phase
+r(C)/v with the modal frequency ratio r of the corroded bridge (``frequency_ratio``; f1
+falls 27 % over the 5.5 mm allowance) to 1.6-1.9 / 1.9-2.2 (two seeds, 96x96 or 112x112;
+8 or 16 harmonics no better). More points beat more replicates at a fixed run count
+(4,096 x 2: 2.0-2.3 / 2.2-2.7), and 4,096 runs are not enough (4.0 / 4.1). 96x96 with 12
+harmonics costs fewer multiply-adds per prediction than 128x128 without (about 1.1x its
+throughput on one thread).
 """
 
 from __future__ import annotations

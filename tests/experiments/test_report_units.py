@@ -248,3 +248,22 @@ def test_html_check_fails_when_an_image_or_table_is_missing(tmp_path):
     assert html_problems(tmp_path) == ["not a PNG: figures/a.png"]
     (tmp_path / "tables" / "t.csv").unlink()
     assert "missing tables/t.csv" in html_problems(tmp_path)
+
+
+def test_paper_frequency_ratio_matches_the_modal_model():
+    # [surrogate] frequency_ratio of the paper preset is r(C) = f1(C) / f1(0), the first-mode
+    # frequency of the corroded bridge over the pristine one, fitted to its modal model: a
+    # stale fit (another bridge, faces or allowance) puts the crossing phase's harmonics off
+    from physics import corroded_bridge
+    from surrogate.evaluate import _base_bridge, run_settings
+    from surrogate.surrogate_config import SurrogateConfig
+
+    sc = physics.load_scenario(CONFIGS / "paper.toml")
+    b1, b2 = SurrogateConfig.from_scenario(sc).frequency_ratio
+    s = run_settings(sc)
+    base, faces = _base_bridge(s), dict(s.corrosion_faces)
+    f0 = base.modal.frequencies_hz[0]
+    for c_mm in (2.75, 5.5):
+        losses = {p: c_mm * 1e-3 * n for p, n in faces.items()}
+        f = corroded_bridge(base, losses, min_thickness_m=s.min_thickness_m).modal.frequencies_hz[0]
+        assert f / f0 == pytest.approx(1 + b1 * c_mm + b2 * c_mm**2, rel=0.005), c_mm
