@@ -55,7 +55,9 @@ falls 27 % over the 5.5 mm allowance) to 1.6-1.9 / 1.9-2.2 (two seeds, 96x96 or 
 8 or 16 harmonics no better). More points beat more replicates at a fixed run count
 (4,096 x 2: 2.0-2.3 / 2.2-2.7), and 4,096 runs are not enough (4.0 / 4.1). 96x96 with 12
 harmonics costs fewer multiply-adds per prediction than 128x128 without (about 1.1x its
-throughput on one thread).
+throughput on one thread). On small DOEs the harmonics overfit: on the quick preset's
+512 runs (128 x 4, 64 x 32 validation) 12 harmonics gave 36 / 128 against 8.5 / 17 without,
+so the quick preset keeps the plain speed.
 """
 
 from __future__ import annotations
