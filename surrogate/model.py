@@ -41,6 +41,23 @@ is the main lever (a third hidden layer helps only from about 8,000 runs on); wi
 epochs and weight decay gain nothing beyond the seed-to-seed scatter (about 0.4). The
 presets, at about 2,000 runs, keep 128x128; with 8,000 runs or more, 64x64x64 is as
 accurate as 128x128x128 at a quarter of its multiply-adds per prediction.
+
+Speed features and the paper preset (issue 9; paper bridge, mean z^2 of the mean ln D_p
+per lane on a fresh 64-point x 32-replicate validation DOE, one thread): the physics mean
+of ln D_p oscillates in speed by about +-0.15 with a period of 2-4 m/s (the number of
+first-mode periods per crossing, f1 L / v, runs from about 13 to 4 over 10-30 m/s), which
+the network on the plain speed smooths away, whatever the training settings: 128x128 on
+512 x 4 runs 6.8 / 12.3, on 2,048 x 4 4.5 / 8.4, on 8,192 x 1 4.5 / 7.5 (epochs, batch,
+learning rate, weight decay and a 3-member ensemble all within the seed scatter of about
+0.4). Harmonics of 1/v (``speed_harmonics`` 12) bring 8,192 x 1 to 2.4 / 3.0; the phase
+r(C)/v with the modal frequency ratio r of the corroded bridge (``frequency_ratio``; f1
+falls 27 % over the 5.5 mm allowance) to 1.6-1.9 / 1.9-2.2 (two seeds, 96x96 or 112x112;
+8 or 16 harmonics no better). More points beat more replicates at a fixed run count
+(4,096 x 2: 2.0-2.3 / 2.2-2.7), and 4,096 runs are not enough (4.0 / 4.1). 96x96 with 12
+harmonics costs fewer multiply-adds per prediction than 128x128 without (about 1.1x its
+throughput on one thread). On small DOEs the harmonics overfit: on the quick preset's
+512 runs (128 x 4, 64 x 32 validation) 12 harmonics gave 36 / 128 against 8.5 / 17 without,
+so the quick preset keeps the plain speed.
 """
 
 from __future__ import annotations
@@ -85,6 +102,12 @@ class StressSurrogate:
     refit : retrain on all points for the selected epoch count after selection.
     m : S-N slope of D_p = N_c S_re^m (the scenario's ``[cycles] m``).
     random_state : seed of the split, the initial weights and the mini-batch order.
+    speed_harmonics : K > 0: the speed enters as 1/v, and the network also sees K
+        harmonics (sin, cos) of the crossing phase r(C) / v (see :mod:`surrogate._net`);
+        0: the plain speed.
+    frequency_ratio : coefficients (b_1, b_2, ...) of the first-mode frequency of the
+        corroded bridge over the pristine one, r(C) = 1 + sum_i b_i (C / 1 mm)^i, C the
+        corrosion penetration (empty: r = 1); only with ``speed_harmonics``.
 
     Attributes
     ----------
@@ -116,6 +139,8 @@ class StressSurrogate:
         refit: bool = True,
         m: float = 3.0,
         random_state: int = 0,
+        speed_harmonics: int = 0,
+        frequency_ratio: tuple[float, ...] = (),
     ):
         self.form = form
         self.hidden = tuple(hidden)
@@ -130,12 +155,14 @@ class StressSurrogate:
         self.refit = refit
         self.m = m
         self.random_state = random_state
+        self.speed_harmonics = speed_harmonics
+        self.frequency_ratio = tuple(frequency_ratio)
 
     # -- parameters ------------------------------------------------------------------------
     def get_params(self) -> dict:
         keys = (
             "form hidden n_components n_members epochs patience batch_size learning_rate weight_decay "
-            "validation_fraction refit m random_state"
+            "validation_fraction refit m random_state speed_harmonics frequency_ratio"
         ).split()
         return {k: getattr(self, k) for k in keys}
 
@@ -153,11 +180,28 @@ class StressSurrogate:
             raise InputError(
                 f"validation_fraction must be in [0, 1), got {self.validation_fraction}"
             )
+        if isinstance(self.speed_harmonics, bool) or int(self.speed_harmonics) < 0:
+            raise InputError(f"speed_harmonics must be >= 0, got {self.speed_harmonics}")
+        if self.frequency_ratio and not int(self.speed_harmonics):
+            raise InputError("frequency_ratio needs speed_harmonics > 0 (it sets their phase)")
+        if not all(np.isfinite(float(b)) for b in self.frequency_ratio):
+            raise InputError(f"frequency_ratio must be finite, got {self.frequency_ratio}")
         if not (self.learning_rate > 0 and self.weight_decay >= 0 and self.m > 0):
             raise InputError(
                 f"need learning_rate > 0, weight_decay >= 0, m > 0; got {self.learning_rate}, "
                 f"{self.weight_decay}, {self.m}"
             )
+
+    def net_options(self, names: list[str]) -> dict:
+        """Keyword arguments of :class:`surrogate._net.MixtureNet` for the speed features."""
+        if not int(self.speed_harmonics):
+            return {}
+        return {
+            "harmonics": int(self.speed_harmonics),
+            "speed_col": names.index("speed_mps"),
+            "pen_col": names.index("penetration_um"),
+            "ratio": tuple(float(b) for b in self.frequency_ratio),
+        }
 
     def mixture_shape(self) -> tuple[int, int]:
         """(members, components) of the output mixture for this ``form``."""

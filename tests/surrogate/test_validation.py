@@ -66,6 +66,16 @@ def test_few_replicates_use_pooled_variance():
     assert m["mean_z2"] == pytest.approx(1.0, abs=0.25)
 
 
+def test_one_replicate_per_point_leaves_the_noise_metrics_undefined():
+    """One run per point: no within-point variance, so z and the noise correction are
+    undefined (None), not computed with zero noise; the raw metrics stay."""
+    y, g, _, mu_hat, _ = _synthetic(reps=1, seed=3)
+    m = point_metrics(y, g, mu_hat, np.zeros_like(y), np.full_like(y, 0.5), np.exp(mu_hat))
+    for k in ("mean_z2", "r2_noise_corrected", "rmse_noise_corrected", "within_point_var"):
+        assert m[k] is None, k
+    assert m["r2_raw"] is not None and m["rmse"] > 0
+
+
 def _scenario(surrogate):
     import tomllib
     from pathlib import Path
@@ -83,6 +93,11 @@ def test_config_defaults_and_estimator_params(quick):
     assert p["m"] == 3.0 and p["random_state"] == cfg.seed and "validation_points" not in p
     assert p["patience"] == cfg.patience > 0
     assert SurrogateConfig(patience=0).estimator_params(3.0)["patience"] is None  # 0: off
+    cfg = SurrogateConfig.from_scenario(
+        _scenario({"speed_harmonics": 6, "frequency_ratio": [-0.03, -0.004]})
+    )
+    p = cfg.estimator_params(3.0)
+    assert p["speed_harmonics"] == 6 and p["frequency_ratio"] == (-0.03, -0.004)
 
 
 @pytest.mark.parametrize(
@@ -98,6 +113,11 @@ def test_config_defaults_and_estimator_params(quick):
         ({"refit": 1}, "refit must be bool"),
         ({"patience": -1}, "patience must be >= 0"),
         ({"patience": 2.0}, "patience must be int"),
+        ({"speed_harmonics": -1}, "speed_harmonics must be >= 0"),
+        ({"speed_harmonics": 2.0}, "speed_harmonics must be int"),
+        ({"frequency_ratio": [-0.03]}, "frequency_ratio needs speed_harmonics"),
+        ({"speed_harmonics": 4, "frequency_ratio": [-0.03, "a"]}, "list of numbers"),
+        ({"speed_harmonics": 4, "frequency_ratio": -0.03}, "frequency_ratio must be list"),
     ],
 )
 def test_config_is_strict(table, match):
