@@ -22,7 +22,7 @@ import numpy as np
 
 from physics.errors import InputError
 
-__all__ = ["RunSettings", "run_settings", "evaluate_runs", "RUN_INPUTS"]
+__all__ = ["RunSettings", "run_settings", "evaluate_runs", "RUN_INPUTS", "frequency_ratio_fit"]
 
 #: Inputs a run may carry (the DOE's design variables); ``lane`` is always in a run's inputs.
 RUN_INPUTS = (
@@ -122,6 +122,44 @@ def _base_bridge(settings: RunSettings):
         _BRIDGES.clear()
         _BRIDGES[key] = settings.bridge.build()
     return _BRIDGES[key]
+
+
+_RATIOS: dict = {}
+
+
+def frequency_ratio_fit(
+    scenario, penetration_range_um: tuple[float, float], degree: int = 2, n: int = 6
+) -> tuple[float, ...]:
+    """Coefficients ``(b_1, ..., b_degree)`` of r(C) = f1(C) / f1(0) = 1 + sum b_i C^i.
+
+    f1 is the first natural frequency of the scenario's bridge with every corroding plate
+    face thinned by C (mm), from the modal model the physics runs use, at ``n``
+    penetrations evenly over ``penetration_range_um``; least squares with r(0) = 1 held.
+    What the surrogate's crossing-phase features need (``[surrogate] frequency_ratio =
+    "auto"``); cached per settings and range (each point is a modal build).
+    """
+    from physics.deterioration.schedule import corroded_bridge
+
+    s = run_settings(scenario)
+    key = (s.fingerprint(), tuple(penetration_range_um), int(degree), int(n))
+    if key in _RATIOS:
+        return _RATIOS[key]
+    base = _base_bridge(s)
+    f0 = float(base.modal.frequencies_hz[0])
+    lo, hi = (float(v) * 1e-3 for v in penetration_range_um)
+    c = np.linspace(lo, hi, int(n))  # mm per face
+    r = np.ones_like(c)
+    if s.corrosion_faces:
+        faces = dict(s.corrosion_faces)
+        for k, cm in enumerate(c):
+            if cm > 0:
+                losses = {p: cm * 1e-3 * nf for p, nf in faces.items()}
+                b = corroded_bridge(base, losses, min_thickness_m=s.min_thickness_m)
+                r[k] = float(b.modal.frequencies_hz[0]) / f0
+    a = np.column_stack([c**i for i in range(1, int(degree) + 1)])
+    coef = tuple(float(v) for v in np.linalg.lstsq(a, r - 1.0, rcond=None)[0])
+    _RATIOS[key] = coef
+    return coef
 
 
 def evaluate_runs(scenario, runs: list[dict], lane: int = 0) -> list[dict]:

@@ -140,7 +140,7 @@ class SurrogateConfig:
             "refit": (bool,),
             "seed": (int,),
             "speed_harmonics": (int,),
-            "frequency_ratio": (list,),
+            "frequency_ratio": (list, str),
             "validation_points": (int,),
             "validation_replicates": (int,),
             "validation_seed": (int,),
@@ -153,6 +153,13 @@ class SurrogateConfig:
                 if not all(isinstance(x, int) and not isinstance(x, bool) for x in v):
                     raise ConfigError(f"[surrogate] hidden must be a list of integers, got {v!r}")
                 table[k] = tuple(v)
+            elif k == "frequency_ratio" and isinstance(v, str):
+                if v != "auto":
+                    raise ConfigError(
+                        f'[surrogate] frequency_ratio must be a list of numbers or "auto", '
+                        f"got {v!r}"
+                    )
+                table[k] = _auto_ratio(scenario)
             elif k == "frequency_ratio":
                 if not all(isinstance(x, num) and not isinstance(x, bool) for x in v):
                     raise ConfigError(
@@ -166,3 +173,15 @@ class SurrogateConfig:
             return cls(**table)
         except ConfigError as e:
             raise ConfigError(f"[surrogate] {e}") from None
+
+
+def _auto_ratio(scenario) -> tuple[float, ...]:
+    """``frequency_ratio = "auto"``: r(C) fitted to the scenario bridge's modal model over
+    the ``[doe]`` penetration range (:func:`surrogate.evaluate.frequency_ratio_fit`)."""
+    from .config import DoeConfig
+    from .design import DesignSpace
+    from .evaluate import frequency_ratio_fit
+
+    space = DesignSpace.from_scenario(scenario, DoeConfig.from_scenario(scenario))
+    pen = next(v for v in space.variables if v.name == "penetration_um")
+    return frequency_ratio_fit(scenario, (pen.low, pen.high))

@@ -100,6 +100,20 @@ def test_config_defaults_and_estimator_params(quick):
     assert p["speed_harmonics"] == 6 and p["frequency_ratio"] == (-0.03, -0.004)
 
 
+def test_auto_frequency_ratio_is_the_modal_fit():
+    """"auto": r(C) = f1(C) / f1(0) fitted to the bridge's modal model over the DOE range;
+    section loss lowers the first frequency, so b1 < 0 (the paper preset's fit is checked
+    against its modal model in tests/experiments/test_report_units.py)."""
+    from surrogate.config import DoeConfig
+    from surrogate.evaluate import frequency_ratio_fit
+
+    sc = _scenario({"speed_harmonics": 4, "frequency_ratio": "auto"})
+    b = SurrogateConfig.from_scenario(sc).frequency_ratio
+    assert len(b) == 2 and b[0] < 0
+    pen = DoeConfig.from_scenario(sc).penetration_range_um
+    assert b == frequency_ratio_fit(sc, pen)
+
+
 @pytest.mark.parametrize(
     "table, match",
     [
@@ -118,6 +132,7 @@ def test_config_defaults_and_estimator_params(quick):
         ({"frequency_ratio": [-0.03]}, "frequency_ratio needs speed_harmonics"),
         ({"speed_harmonics": 4, "frequency_ratio": [-0.03, "a"]}, "list of numbers"),
         ({"speed_harmonics": 4, "frequency_ratio": -0.03}, "frequency_ratio must be list"),
+        ({"speed_harmonics": 4, "frequency_ratio": "fit"}, 'list of numbers or "auto"'),
     ],
 )
 def test_config_is_strict(table, match):
