@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import torch  # before any physics kernel runs here (see surrogate.load_torch)
 
 import physics
 from surrogate import StressSurrogate
@@ -66,7 +67,6 @@ def training_time(sc, cfg, tmp: Path, repeat: int) -> dict:
 
 
 def throughput(model, repeat: int, n: int = 1_000_000) -> dict:
-    import torch
 
     rng = np.random.default_rng(0)
     cols = {}
@@ -203,13 +203,17 @@ def main() -> None:
             res["training"] = training_time(sc, cfg, tmp, args.repeat)
         if args.model is not None:
             model = StressSurrogate.load(args.model, scenario=sc)
-        else:
-            with RunStore(args.train_store or tmp / "t2000.sqlite", readonly=True) as st:
+        elif args.train_store is not None:
+            with RunStore(args.train_store, readonly=True) as st:
                 df = st.to_frame()
+        else:  # the training benchmark's 2,000 runs (run here when it was skipped)
+            df = _doe(sc, tmp / "t2000.sqlite", 500, 4, seed=4242)
+        if args.model is None:
             t0 = time.perf_counter()
             model = StressSurrogate(**cfg.estimator_params(sc.cycles.m)).fit(df)
             res["accuracy_model_fit_s"] = time.perf_counter() - t0
-        res["model"] = {"form": model.form, "train_runs": model.n_train_runs_}
+        res["model"] = {"form": model.form, "hidden": list(model.hidden),
+                        "speed_harmonics": model.speed_harmonics, "train_runs": model.n_train_runs_}
         if "throughput" not in skip:
             import torch
 

@@ -71,6 +71,10 @@ def cmd_life(args) -> int:
 
     sc = scenario(args)
     cfg = reliability_config(sc, **({"seed": args.seed} if args.seed is not None else {}))
+    if cfg.stress.source == "surrogate":
+        from surrogate import load_torch
+
+        load_torch()  # before the physics checks' kernels (see load_torch)
     if args.model is not None and cfg.stress.source != "surrogate":
         from physics.errors import InputError
 

@@ -111,10 +111,11 @@ def _validation_path(args, cfg) -> Path | None:
 
 def cmd_train(args) -> int:
     """Fit, validate, save; print the metrics table (or JSON)."""
-    from surrogate import StressSurrogate
+    from surrogate import StressSurrogate, load_torch
     from surrogate.surrogate_config import SurrogateConfig
     from surrogate.validation import validation_report
 
+    load_torch()  # before the validation DOE's physics (see load_torch)
     sc = scenario(args)
     cfg = SurrogateConfig.from_scenario(sc, epochs=args.epochs, seed=args.seed)
     vpath = _validation_path(args, cfg)

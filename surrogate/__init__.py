@@ -5,7 +5,7 @@ torch surrogate of the per-passage damage sum D_p (:class:`StressSurrogate`).
 from .augment import augment_design, design_criterion, optimal_allocation, points_near
 from .config import DoeConfig
 from .design import DesignSpace, Variable, replicate_seed
-from .model import StressSurrogate
+from .model import StressSurrogate, load_torch
 from .runner import DoeReport, evaluate_runs, run_doe
 from .store import RunStore, run_key
 from .surrogate_config import SurrogateConfig
@@ -28,4 +28,5 @@ __all__ = [
     "physics_model_version",
     "StressSurrogate",
     "SurrogateConfig",
+    "load_torch",
 ]

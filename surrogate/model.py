@@ -73,7 +73,13 @@ from physics.errors import InputError
 
 from ._inputs import check_box, check_tensor, encode_inputs
 
-__all__ = ["StressSurrogate", "CONTINUOUS_INPUTS", "CATEGORICAL_INPUTS", "OPTIONAL_INPUTS"]
+__all__ = [
+    "StressSurrogate",
+    "CONTINUOUS_INPUTS",
+    "CATEGORICAL_INPUTS",
+    "OPTIONAL_INPUTS",
+    "load_torch",
+]
 
 log = logging.getLogger(__name__)
 
@@ -83,6 +89,18 @@ OPTIONAL_INPUTS = ("bump_height_m", "lateral_offset_m")
 _FORMS = ("gaussian", "mixture", "ensemble")
 _BATCH_EVAL = 1 << 16
 
+
+
+def load_torch() -> None:
+    """Import torch now, before the first compiled physics kernel of this process runs.
+
+    Measured on the 2-core machine: once numba's OpenMP thread pool had started (a
+    physics DOE in the same process), torch's two-thread batch predictions ran at
+    0.6M rows/s instead of 1.4M (the paper preset's 96 x 96 network; the cause was not
+    pinned down, importing torch first avoids it). Commands that run physics and then
+    the surrogate in one process (report, train, life) call this first.
+    """
+    import torch  # noqa: F401
 
 class StressSurrogate:
     """Conditional distribution of the per-passage damage sum D_p given the design inputs.

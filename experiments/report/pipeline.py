@@ -85,6 +85,7 @@ def run_report(
     seed : overrides ``[report] seed`` (the physics points' and the Sobol' sample's seed).
     """
     from physics.errors import BridgeLifeError
+    from surrogate import load_torch
 
     from . import studies as st
     from .studies.discussion import discussion_section, lives_section
@@ -100,6 +101,7 @@ def run_report(
     _check_sections(sc)
     out = Path(out_dir)
     _prepare_out(out)
+    load_torch()  # before the DOE's physics kernels (see surrogate.load_torch)
     stages = Stages(STAGES, progress=progress)
     failed: dict[str, str] = {}
     show = stages.progress
