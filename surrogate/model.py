@@ -90,7 +90,6 @@ _FORMS = ("gaussian", "mixture", "ensemble")
 _BATCH_EVAL = 1 << 16
 
 
-
 def load_torch() -> None:
     """Import torch now, before the first compiled physics kernel of this process runs.
 
@@ -101,6 +100,7 @@ def load_torch() -> None:
     the surrogate in one process (report, train, life) call this first.
     """
     import torch  # noqa: F401
+
 
 class StressSurrogate:
     """Conditional distribution of the per-passage damage sum D_p given the design inputs.
@@ -298,6 +298,7 @@ class StressSurrogate:
         self.check_fitted()
         if isinstance(X, torch.Tensor):
             check_tensor(X, self.input_names_, self.levels_)
+            self._check_speeds(X.detach())
             self.n_extrapolated_ = check_box(
                 X.detach().cpu().numpy(),
                 self.input_names_,
@@ -307,10 +308,26 @@ class StressSurrogate:
             )
             return X.to(torch.float32), True
         x, _ = encode_inputs(X, self.input_names_, self.levels_, strict=strict)
+        self._check_speeds(x)
         self.n_extrapolated_ = check_box(
             x, self.input_names_, self.bounds_, self.levels_, stacklevel=4
         )
         return torch.from_numpy(x), False
+
+    def _check_speeds(self, x) -> None:
+        """With speed harmonics the speed enters as 1/v: refuse speeds <= 0 (float32, as
+        the network sees them), where the features are infinite or meaningless (the
+        prediction was NaN at 0), rather than extrapolate."""
+        j = getattr(self.net_, "speed_col", None)
+        if not getattr(self.net_, "harmonics", 0) or j is None:
+            return
+        v = np.asarray(x[:, j].cpu().numpy() if hasattr(x, "cpu") else x[:, j], np.float32)
+        bad = int(np.count_nonzero(~(v > 0)))
+        if bad:
+            raise InputError(
+                f"{bad} input row(s) have speed_mps <= 0 (smallest {float(v.min()):g} m/s): "
+                f"this model's speed features (speed_harmonics) need speeds > 0"
+            )
 
     def _params(self, x):
         """Mixture parameters of (n, d) inputs, evaluated in slices when no grad is needed."""

@@ -333,6 +333,43 @@ def test_speed_harmonics_roundtrip_and_checks(harmonic_model, model, runs, tmp_p
     assert model.net_.harmonics == 0 and "phase_range" not in model.net_.state_dict()
 
 
+def test_speed_harmonics_refuse_speeds_at_or_below_zero(harmonic_model, model, runs):
+    """The speed enters as 1/v: at v = 0 every output was NaN (written as empty cells by
+    bridgelife predict, exit 0), at v < 0 a number from meaningless features; each entry
+    point refuses such rows, the plain-speed model still extrapolates there."""
+    X = runs[harmonic_model.input_names_].head(4).copy()
+    t = torch.tensor(
+        np.column_stack(
+            [X.speed_mps, X.log_phi_n0, X.penetration_um,
+             (X.vehicle == "two_axle").astype(float), X.lane.astype(float)]
+        ),
+        dtype=torch.float32,
+    )  # fmt: skip
+    for v in (0.0, -5.0, 1e-46):  # 1e-46 is 0 in float32
+        bad = X.assign(speed_mps=[20.0, v, 20.0, 20.0])
+        calls = [
+            lambda b=bad: harmonic_model.predict(b),
+            lambda b=bad: harmonic_model.predict_distribution(b),
+            lambda b=bad: harmonic_model.sample(b, np.random.default_rng(0)),
+            lambda b=bad: harmonic_model.predict_cdf(b, np.zeros(4)),
+            lambda b=bad: harmonic_model.score(runs.head(4).assign(speed_mps=b.speed_mps.values)),
+            lambda v=v: harmonic_model.predict(_tensor_at(t, v).requires_grad_(True)),
+        ]
+        for call in calls:
+            with pytest.raises(InputError, match="speed_mps <= 0"):
+                call()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExtrapolationWarning)
+        assert np.isfinite(model.predict(X.assign(speed_mps=0.0))).all()
+        assert np.isfinite(harmonic_model.predict(X.assign(speed_mps=1e-3))).all()
+
+
+def _tensor_at(t, v):
+    t = t.clone()
+    t[1, 0] = v
+    return t
+
+
 def test_batched_prediction_with_harmonics_equals_one_pass(harmonic_model, runs):
     """The fast batch path applies the same speed features as mean_damage."""
     from surrogate._inputs import encode_inputs
