@@ -134,7 +134,9 @@ def frequency_ratio_fit(
 
     f1 is the first natural frequency of the scenario's bridge with every corroding plate
     face thinned by C (mm), from the modal model the physics runs use, at ``n``
-    penetrations evenly over ``penetration_range_um``; least squares with r(0) = 1 held.
+    penetrations evenly over ``penetration_range_um`` (its upper end cut back to where a
+    plate is consumed: the physics runs fail beyond, so no training run lies there);
+    least squares with r(0) = 1 held.
     What the surrogate's crossing-phase features need (``[surrogate] frequency_ratio =
     "auto"``); cached per settings and range (each point is a modal build).
     """
@@ -147,10 +149,12 @@ def frequency_ratio_fit(
     base = _base_bridge(s)
     f0 = float(base.modal.frequencies_hz[0])
     lo, hi = (float(v) * 1e-3 for v in penetration_range_um)
+    faces = dict(s.corrosion_faces or {})
+    if faces:
+        hi = _buildable_up_to(base, faces, lo, hi, s.min_thickness_m)
     c = np.linspace(lo, hi, int(n))  # mm per face
     r = np.ones_like(c)
-    if s.corrosion_faces:
-        faces = dict(s.corrosion_faces)
+    if faces:
         for k, cm in enumerate(c):
             if cm > 0:
                 losses = {p: cm * 1e-3 * nf for p, nf in faces.items()}
@@ -160,6 +164,35 @@ def frequency_ratio_fit(
     coef = tuple(float(v) for v in np.linalg.lstsq(a, r - 1.0, rcond=None)[0])
     _RATIOS[key] = coef
     return coef
+
+
+def _buildable_up_to(base, faces: dict, lo: float, hi: float, min_thickness_m: float) -> float:
+    """The largest penetration in [lo, hi] (mm per face) at which no plate is consumed
+    below ``min_thickness_m``: beyond it the physics runs fail (and the surrogate is not
+    trained there), so the frequency ratio is fitted up to it (bisection on the plate
+    check, no modal build)."""
+
+    def ok(cm: float) -> bool:
+        try:
+            base.girder.thinned(
+                {p: cm * 1e-3 * nf for p, nf in faces.items()}, min_thickness_m=min_thickness_m
+            )
+        except InputError:
+            return False
+        return True
+
+    if ok(hi):
+        return hi
+    if not ok(lo):
+        raise InputError(
+            f'frequency_ratio "auto": the plates are consumed already at the lower end of '
+            f"the penetration range ({lo * 1e3:g} µm): no physics run succeeds there"
+        )
+    a, b = lo, hi
+    for _ in range(60):
+        mid = 0.5 * (a + b)
+        a, b = (mid, b) if ok(mid) else (a, mid)
+    return a
 
 
 def evaluate_runs(scenario, runs: list[dict], lane: int = 0) -> list[dict]:

@@ -6,6 +6,7 @@ naming it. Every key is optional; the defaults are those of :class:`SurrogateCon
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 from typing import Literal
 
@@ -80,6 +81,8 @@ class SurrogateConfig:
             raise ConfigError(f"speed_harmonics must be >= 0, got {self.speed_harmonics}")
         if self.frequency_ratio and not int(self.speed_harmonics):
             raise ConfigError("frequency_ratio needs speed_harmonics > 0 (it sets their phase)")
+        if not all(math.isfinite(b) for b in self.frequency_ratio):
+            raise ConfigError(f"frequency_ratio must be finite, got {list(self.frequency_ratio)}")
         if not 0.0 <= self.validation_fraction < 1.0:
             raise ConfigError(
                 f"validation_fraction must be in [0, 1), got {self.validation_fraction}"

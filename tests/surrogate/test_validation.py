@@ -5,7 +5,7 @@ import pytest
 from scipy.stats import norm
 
 from physics.config import scenario_from_mapping
-from physics.errors import ConfigError
+from physics.errors import ConfigError, InputError
 from surrogate.surrogate_config import SurrogateConfig
 from surrogate.validation import point_metrics
 
@@ -101,7 +101,7 @@ def test_config_defaults_and_estimator_params(quick):
 
 
 def test_auto_frequency_ratio_is_the_modal_fit():
-    """"auto": r(C) = f1(C) / f1(0) fitted to the bridge's modal model over the DOE range;
+    """ "auto": r(C) = f1(C) / f1(0) fitted to the bridge's modal model over the DOE range;
     section loss lowers the first frequency, so b1 < 0 (the paper preset's fit is checked
     against its modal model in tests/experiments/test_report_units.py)."""
     from surrogate.config import DoeConfig
@@ -112,6 +112,30 @@ def test_auto_frequency_ratio_is_the_modal_fit():
     assert len(b) == 2 and b[0] < 0
     pen = DoeConfig.from_scenario(sc).penetration_range_um
     assert b == frequency_ratio_fit(sc, pen)
+
+
+def test_auto_frequency_ratio_stops_where_a_plate_is_consumed():
+    """A [doe] penetration range past the plate allowance (quick: the web, 12 mm with two
+    corroding faces and 1 mm minimum, at 5.5 mm per face): the physics runs beyond it fail
+    and no training run lies there, so "auto" fits r(C) up to the allowance (it raised the
+    plate's InputError, and train / report could not start)."""
+    import tomllib
+    from pathlib import Path
+
+    from surrogate.evaluate import frequency_ratio_fit
+
+    path = Path(__file__).resolve().parents[2] / "experiments" / "configs" / "quick.toml"
+    data = tomllib.loads(path.read_text())
+    data["surrogate"] = {"speed_harmonics": 4, "frequency_ratio": "auto"}
+    data["doe"]["penetration_range_um"] = [0.0, 12000.0]
+    sc = scenario_from_mapping(data)
+    b = SurrogateConfig.from_scenario(sc).frequency_ratio
+    ref = frequency_ratio_fit(sc, (0.0, 5500.0))
+    assert b == pytest.approx(ref, rel=1e-6)
+    assert b != frequency_ratio_fit(sc, (0.0, 4000.0))
+    data["doe"]["penetration_range_um"] = [6000.0, 12000.0]
+    with pytest.raises(InputError, match="consumed already at the lower end"):
+        SurrogateConfig.from_scenario(scenario_from_mapping(data))
 
 
 @pytest.mark.parametrize(
@@ -133,6 +157,8 @@ def test_auto_frequency_ratio_is_the_modal_fit():
         ({"speed_harmonics": 4, "frequency_ratio": [-0.03, "a"]}, "list of numbers"),
         ({"speed_harmonics": 4, "frequency_ratio": -0.03}, "frequency_ratio must be list"),
         ({"speed_harmonics": 4, "frequency_ratio": "fit"}, 'list of numbers or "auto"'),
+        ({"speed_harmonics": 4, "frequency_ratio": [float("nan")]}, "must be finite"),
+        ({"speed_harmonics": 4, "frequency_ratio": [-0.03, float("inf")]}, "must be finite"),
     ],
 )
 def test_config_is_strict(table, match):
