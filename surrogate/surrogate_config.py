@@ -13,7 +13,11 @@ from typing import Literal
 from physics.errors import ConfigError
 from physics.validation import NUMBER, check_table
 
-__all__ = ["SurrogateConfig"]
+__all__ = ["SurrogateConfig", "MAX_HARMONICS"]
+
+#: Harmonics of the crossing phase beyond this resolve nothing the physics has (the paper
+#: bridge's response shows about six first-mode periods over the speed range; 12 are used).
+MAX_HARMONICS = 64
 
 
 @dataclass(frozen=True)
@@ -77,8 +81,10 @@ class SurrogateConfig:
                 f"need validation_points >= 0 and validation_replicates >= 2, got "
                 f"{self.validation_points}, {self.validation_replicates}"
             )
-        if int(self.speed_harmonics) < 0:
-            raise ConfigError(f"speed_harmonics must be >= 0, got {self.speed_harmonics}")
+        if not 0 <= int(self.speed_harmonics) <= MAX_HARMONICS:
+            raise ConfigError(
+                f"speed_harmonics must be in [0, {MAX_HARMONICS}], got {self.speed_harmonics}"
+            )
         if self.frequency_ratio and not int(self.speed_harmonics):
             raise ConfigError("frequency_ratio needs speed_harmonics > 0 (it sets their phase)")
         if not all(math.isfinite(b) for b in self.frequency_ratio):
