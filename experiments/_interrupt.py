@@ -127,9 +127,7 @@ def install_run_handler():
     if threading.current_thread() is not threading.main_thread():
         return None
     _INTERRUPTED.clear()
-    solver = sys.modules.get("physics.dynamics.solver")
-    if solver is not None:
-        solver.clear_kernel_interrupt()
+    _call_solver("clear_kernel_interrupt")
     previous = signal.signal(signal.SIGINT, _raise)
     sys.unraisablehook = _quiet_unraisable(sys.unraisablehook)
     if AS_PROGRAM:
@@ -148,6 +146,18 @@ def restore_run_handler(previous) -> None:
 
 
 _WATCHDOG: list = []
+
+
+def _call_solver(name: str) -> None:
+    """Call ``physics.dynamics.solver.<name>()`` if that module is loaded. It may be in
+    ``sys.modules`` half-imported (Ctrl-C during start-up) and then lacks the name: nothing
+    runs a kernel yet, so there is nothing to do. Never raises (the watchdog must not die)."""
+    fn = getattr(sys.modules.get("physics.dynamics.solver"), name, None)
+    if fn is not None:
+        try:
+            fn()
+        except Exception:  # noqa: BLE001 - pragma: no cover
+            pass
 
 
 def _start_watchdog() -> None:
@@ -176,9 +186,7 @@ def _start_watchdog() -> None:
                 return
             if signal.SIGINT not in data:
                 continue
-            solver = sys.modules.get("physics.dynamics.solver")  # loaded: a kernel may run
-            if solver is not None:
-                solver.interrupt_kernels()
+            _call_solver("interrupt_kernels")  # loaded: a kernel may run
             if not _INTERRUPTED.wait(STUCK_S):
                 _exit_now()
 

@@ -242,3 +242,15 @@ def test_ctrl_c_inside_a_callback_is_not_lost_nor_a_traceback(monkeypatch, capsy
     assert main([]) == 130
     err = capsys.readouterr().err
     assert err.strip().splitlines() == ["bridgelife: interrupted"], err
+
+
+def test_watchdog_survives_a_half_imported_solver(monkeypatch):
+    # Ctrl-C during start-up: physics.dynamics.solver may sit in sys.modules half-imported,
+    # without interrupt_kernels yet; the watchdog thread must not die with a traceback
+    import types
+
+    from experiments import _interrupt
+
+    monkeypatch.setitem(sys.modules, "physics.dynamics.solver", types.ModuleType("half"))
+    _interrupt._call_solver("interrupt_kernels")  # no AttributeError
+    _interrupt._call_solver("clear_kernel_interrupt")
