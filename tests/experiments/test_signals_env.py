@@ -246,11 +246,24 @@ def test_ctrl_c_inside_a_callback_is_not_lost_nor_a_traceback(monkeypatch, capsy
 
 def test_watchdog_survives_a_half_imported_solver(monkeypatch):
     # Ctrl-C during start-up: physics.dynamics.solver may sit in sys.modules half-imported,
-    # without interrupt_kernels yet; the watchdog thread must not die with a traceback
+    # without interrupt_kernels yet; the watchdog thread must not die with a traceback,
+    # and a loaded solver's function is called (and its failure contained)
     import types
 
     from experiments import _interrupt
 
-    monkeypatch.setitem(sys.modules, "physics.dynamics.solver", types.ModuleType("half"))
-    _interrupt._call_solver("interrupt_kernels")  # no AttributeError
-    _interrupt._call_solver("clear_kernel_interrupt")
+    half = types.ModuleType("half")
+    monkeypatch.setitem(sys.modules, "physics.dynamics.solver", half)
+    assert _interrupt._call_solver("interrupt_kernels") is None  # no AttributeError
+    calls = []
+    half.interrupt_kernels = lambda: calls.append("up")
+    _interrupt._call_solver("interrupt_kernels")
+    assert calls == ["up"]
+
+    def broken():
+        calls.append("broken")
+        raise RuntimeError("half-initialised")
+
+    half.clear_kernel_interrupt = broken
+    _interrupt._call_solver("clear_kernel_interrupt")  # contained, not raised
+    assert calls == ["up", "broken"]
