@@ -181,9 +181,9 @@ def test_training_design_path_equals_the_folded_path(model, runs):
         assert_allclose(a[k].numpy(), b[k].numpy(), rtol=1e-5, atol=1e-5)
 
 
-def test_batched_prediction_equals_one_pass(model, runs):
-    """Slices of the batch path, the DataFrame and the no-grad tensor path agree with
-    one pass of mean_damage; with grad mode on a tensor keeps its gradients."""
+def _batched_against_one_pass(model, runs, rtol):
+    """The batch path in slices of 100 rows and the DataFrame path against one pass of
+    mean_damage on the runs three times over; returns (X, encoded tensor, reference)."""
     from surrogate._inputs import encode_inputs
 
     X = pd.concat([runs[model.input_names_]] * 3, ignore_index=True)  # 576 rows
@@ -191,8 +191,15 @@ def test_batched_prediction_equals_one_pass(model, runs):
     xt = torch.from_numpy(x)
     with torch.no_grad():
         ref = model.net_.mean_damage(xt).numpy()
-    assert_allclose(model.net_.mean_damage_batched(xt, chunk=100).numpy(), ref, rtol=1e-6)
-    assert_allclose(model.predict(X), ref, rtol=1e-6)
+    assert_allclose(model.net_.mean_damage_batched(xt, chunk=100).numpy(), ref, rtol=rtol)
+    assert_allclose(model.predict(X), ref, rtol=rtol)
+    return X, xt, ref
+
+
+def test_batched_prediction_equals_one_pass(model, runs):
+    """Slices of the batch path, the DataFrame and the no-grad tensor path agree with
+    one pass of mean_damage; with grad mode on a tensor keeps its gradients."""
+    X, xt, ref = _batched_against_one_pass(model, runs, rtol=1e-6)
     with torch.no_grad():
         t = model.predict(xt)
     assert not t.requires_grad and not t.is_inference()
@@ -372,13 +379,4 @@ def _tensor_at(t, v):
 
 def test_batched_prediction_with_harmonics_equals_one_pass(harmonic_model, runs):
     """The fast batch path applies the same speed features as mean_damage."""
-    from surrogate._inputs import encode_inputs
-
-    m = harmonic_model
-    X = pd.concat([runs[m.input_names_]] * 3, ignore_index=True)
-    x, _ = encode_inputs(X, m.input_names_, m.levels_)
-    xt = torch.from_numpy(x)
-    with torch.no_grad():
-        ref = m.net_.mean_damage(xt).numpy()
-    assert_allclose(m.net_.mean_damage_batched(xt, chunk=100).numpy(), ref, rtol=1e-5)
-    assert_allclose(m.predict(X), ref, rtol=1e-5)
+    _batched_against_one_pass(harmonic_model, runs, rtol=1e-5)
