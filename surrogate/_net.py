@@ -156,22 +156,35 @@ class MixtureNet(nn.Module):
         of the levels' joint table (the products of one-hot vectors with W are its rows):
         the same numbers, several times faster on large batches.
         """
+        xc, off, sc = self._continuous(x)
+        wc, table = self._folded(off, sc)
+        xc = xc.unsqueeze(0).expand(self.n_members, -1, -1)
+        return torch.baddbmm(table[:, self._codes(x), :], xc, wc)
+
+    def _folded(self, off: torch.Tensor, sc: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The first layer folded: weights of the scaled continuous block (M, n_cont, h) and
+        the table of the levels' joint codes (M, n_codes, h), bias and input offsets
+        included; ``off``, ``sc``: the continuous block's offsets and scales
+        (:meth:`_continuous`)."""
         layer = self.hidden[0]
         w, b = layer.weight, layer.bias[:, 0, :]
-        xc, off, sc = self._continuous(x)
-        nc = xc.shape[1]
+        nc = off.shape[0]
         wc = w[:, :nc, :] / sc[None, :, None]
         table = (b - torch.einsum("c,mch->mh", off / sc, w[:, :nc, :]))[:, None]
-        code = torch.zeros(x.shape[0], dtype=torch.long, device=x.device)
         start = nc
         for j in self._cat:
             k = self.n_levels[j]
             rows = w[:, start : start + k, :]
             table = (table[:, :, None, :] + rows[:, None, :, :]).flatten(1, 2)
-            code = code * k + x[:, j].round().long()
             start += k
-        xc = xc.unsqueeze(0).expand(self.n_members, -1, -1)
-        return torch.baddbmm(table[:, code, :], xc, wc)
+        return wc, table
+
+    def _codes(self, x: torch.Tensor) -> torch.Tensor:
+        """Row of each input's level combination in the table of :meth:`_folded`, (n,)."""
+        code = torch.zeros(x.shape[0], dtype=torch.long, device=x.device)
+        for j in self._cat:
+            code = code * self.n_levels[j] + x[:, j].round().long()
+        return code
 
     def design(self, x: torch.Tensor) -> torch.Tensor:
         """The first layer's input ``[scaled continuous, one-hot levels]``, (n, width).
@@ -239,33 +252,13 @@ class MixtureNet(nn.Module):
             parts = [self.mean_damage(x[i : i + chunk]) for i in range(0, x.shape[0], chunk)]
             return torch.cat(parts) if len(parts) > 1 else parts[0]
 
-    def _folded_first_layer(self, off, sc) -> tuple[torch.Tensor, torch.Tensor]:
-        """One member's first layer folded as in :meth:`_first_layer`: the weights of the
-        scaled continuous block (n_cont, h) and the table of the levels' joint codes
-        (n_codes, h), bias and input offsets included; ``off``, ``sc``: the continuous
-        block's offsets and scales (:meth:`_continuous`)."""
-        layer = self.hidden[0]
-        w, b = layer.weight[0], layer.bias[0, 0]
-        nc = off.shape[0]
-        wc = w[:nc] / sc[:, None]
-        table = (b - (off / sc) @ w[:nc])[None]
-        start = nc
-        for j in self._cat:
-            k = self.n_levels[j]
-            table = (table[:, None, :] + w[None, start : start + k, :]).flatten(0, 1)
-            start += k
-        return wc.contiguous(), table.contiguous()
-
     def _mean_damage_plain(self, x: torch.Tensor, chunk: int) -> torch.Tensor:
         """:meth:`mean_damage` of one Gaussian network, inference only: the same numbers
         through fewer passes over memory. The first layer is a row gather from its level
         table plus one GEMM into it, every layer writes into buffers reused across slices,
         and the head computes only the two outputs E[D_p] needs (mu and sigma of ln D_p)."""
         _, off, sc = self._continuous(x[:1])
-        wc, table = self._folded_first_layer(off, sc)
-        mults = []
-        for j in reversed(self._cat):  # code = sum_j level_j * prod_{later j'} n_levels_j'
-            mults.append((j, math.prod(self.n_levels[k] for k in self._cat if k > j)))
+        wc, table = (t[0].contiguous() for t in self._folded(off, sc))
         layers = [(lay.weight[0], lay.bias[0, 0]) for lay in self.hidden[1:]]
         # (2, h) rows: a GEMM with two output columns is several times slower than this
         wh = self.head.weight[0][:, [1, 3]].t().contiguous()
@@ -284,11 +277,8 @@ class MixtureNet(nn.Module):
         for i in range(0, n, chunk):
             xs = x[i : i + chunk]
             rows = xs.shape[0]
-            code = torch.zeros(rows, dtype=torch.long)
-            for j, mult in mults:
-                code += xs[:, j].round().long() * mult
             h = buf("h0", rows, table.shape[1])
-            torch.index_select(table, 0, code, out=h)
+            torch.index_select(table, 0, self._codes(xs), out=h)
             h.addmm_(self._continuous(xs)[0], wc)
             nn.functional.silu(h, inplace=True)
             for k, (w, b) in enumerate(layers):
