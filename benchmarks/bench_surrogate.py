@@ -17,6 +17,10 @@ Quick preset (``experiments/configs/quick.toml``, its ``[surrogate]`` settings):
    the physics mean over the same speeds with ``--reps`` replicates each (twice as many
    on the roughest roads): within max(3 %, 2.5 SE), SE the standard error of the
    physics mean from the road-phase scatter at each speed (the speeds are shared).
+   Each state also says where a miss comes from
+   (:func:`surrogate.validation.damage_error_sources`): the mean of ln D_p, its spread
+   (E[D_p] = exp(mu + sigma^2 / 2)), or the shape of the law (the lognormal mean from
+   the physics replicates' own log moments against their mean of D_p).
 
 Run: ``.venv/bin/python benchmarks/bench_surrogate.py --train-store runs.sqlite`` (JSON on stdout).
 """
@@ -42,7 +46,7 @@ from surrogate.design import DesignSpace, replicate_seed
 from surrogate.runner import evaluate_runs, run_doe
 from surrogate.store import RunStore
 from surrogate.surrogate_config import SurrogateConfig
-from surrogate.validation import evaluate
+from surrogate.validation import damage_error_sources, evaluate
 from surrogate.version import physics_model_version
 
 QUICK = Path(__file__).resolve().parents[1] / "experiments" / "configs" / "quick.toml"
@@ -161,8 +165,11 @@ def speed_averaged(model, sc, n_speeds: int, reps: int, seed: int = 7) -> list[d
         phys = float(d.mean())
         se = float(np.sqrt(np.mean(d.var(axis=1, ddof=1) / r) / n_speeds))
         X = pd.DataFrame([{**st, "speed_mps": float(s)} for s in speeds])[model.input_names_]
-        sur = float(model.predict(X).mean())
+        pred = model.predict_distribution(X)
+        sur = float(pred.damage_mean.mean())
         tol = max(0.03, 2.5 * se / phys)
+        mu, sd = pred.log_damage_mean.to_numpy(), pred.log_damage_std.to_numpy()
+        src = damage_error_sources(d, mu, sd)
         out.append(
             {
                 **{c: (float(v) if not isinstance(v, str) else v) for c, v in st.items()},
@@ -173,6 +180,7 @@ def speed_averaged(model, sc, n_speeds: int, reps: int, seed: int = 7) -> list[d
                 "rel_error": sur / phys - 1,
                 "tolerance": tol,
                 "ok": abs(sur / phys - 1) <= tol,
+                **src,
             }
         )
     return out

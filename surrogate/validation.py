@@ -43,6 +43,7 @@ __all__ = [
     "physics_sanity",
     "residual_trends",
     "validation_report",
+    "damage_error_sources",
 ]
 
 _MIN_REPS_OWN_SE = 8
@@ -300,6 +301,45 @@ def residual_trends(model, df) -> dict:
             if c not in model.levels_
         }
     return out
+
+
+def damage_error_sources(d: np.ndarray, mu: np.ndarray, sd: np.ndarray) -> dict:
+    """Where the surrogate's speed-averaged E[D_p] departs from the physics.
+
+    Parameters
+    ----------
+    d : (n_speeds, r) physics D_p (MPa^m), r >= 2 replicates at each speed.
+    mu, sd : (n_speeds,) the surrogate's mean and std of ln D_p at those speeds.
+
+    Returns
+    -------
+    dict: ``log_mean_error`` (mean over speeds of mu - ybar, with its standard error
+    ``log_mean_error_se`` from the replicates), ``log_var_error`` (mean of sd^2 - s^2),
+    ``mean_only_rel`` / ``spread_only_rel`` (the relative change of the lognormal mean
+    of the physics log moments when only mu, or only sd, is the surrogate's), and
+    ``shape_rel``: the lognormal mean exp(ybar + s^2 / 2) averaged over the speeds against
+    the physics mean of D_p, about 0 when ln D_p is close to Gaussian (up to the
+    sampling error of few replicates).
+    """
+    from physics.errors import InputError
+
+    d = np.asarray(d, float)
+    if d.ndim != 2 or d.shape[1] < 2 or d.shape[0] != np.size(mu) or np.size(mu) != np.size(sd):
+        raise InputError(f"need d (n_speeds, r >= 2) and mu, sd (n_speeds,); got {d.shape}")
+    if not (np.all(np.isfinite(d)) and np.all(d > 0)):
+        raise InputError("d must be finite and > 0 (D_p of ok runs)")
+    y = np.log(d)
+    n, r = y.shape
+    yb, s2 = y.mean(1), y.var(1, ddof=1)
+    ln_phys = float(np.mean(np.exp(yb + s2 / 2)))
+    return {
+        "log_mean_error": float(np.mean(mu - yb)),
+        "log_mean_error_se": float(np.sqrt(np.mean(s2 / r) / n)),
+        "log_var_error": float(np.mean(sd**2 - s2)),
+        "mean_only_rel": float(np.mean(np.exp(mu + s2 / 2))) / ln_phys - 1,
+        "spread_only_rel": float(np.mean(np.exp(yb + sd**2 / 2))) / ln_phys - 1,
+        "shape_rel": ln_phys / float(d.mean()) - 1,
+    }
 
 
 def physics_sanity(model) -> dict:

@@ -234,3 +234,42 @@ def test_quadratic_baseline_sigma_dof(runs):
     assert q.sigma_ == pytest.approx(np.sqrt(np.sum((y - mu) ** 2) / (len(y) - p)), rel=1e-9)
     gp = GPBaseline(max_runs=40, n_restarts_optimizer=0).fit(runs, 3.0)
     assert gp.n_fit_runs_ <= 40 and gp.n_fit_runs_ % 4 == 0  # whole points of 4 runs
+
+
+def test_damage_error_sources_separates_mean_spread_and_shape():
+    """Synthetic physics at 64 speeds x 64 replicates with a known law of ln D_p.
+    Kills: the error put in the spread when it is in the mean (and the reverse), and a
+    shape check that cannot see a skewed law."""
+    from surrogate.validation import damage_error_sources
+
+    rng = np.random.default_rng(11)
+    mu = rng.normal(9.0, 0.5, 64)
+    sd = np.full(64, 0.4)
+    d = np.exp(mu[:, None] + sd[:, None] * rng.standard_normal((64, 64)))
+    exact = damage_error_sources(d, mu, sd)
+    # lognormal law and the true mu, sd: every part within its sampling error
+    # (log mean: SE 0.4 / 64 = 0.006; variance: SE of s^2 about 0.16 sqrt(2/63) / 8 = 0.004)
+    assert abs(exact["log_mean_error"]) < 3 * exact["log_mean_error_se"]
+    assert exact["log_mean_error_se"] == pytest.approx(0.4 / 64, rel=0.1)
+    assert abs(exact["log_var_error"]) < 0.015
+    assert abs(exact["shape_rel"]) < 0.01
+    # a mean 0.05 too high: in the mean part only
+    off = damage_error_sources(d, mu + 0.05, sd)
+    assert off["log_mean_error"] == pytest.approx(exact["log_mean_error"] + 0.05, abs=1e-12)
+    assert off["mean_only_rel"] == pytest.approx(np.exp(0.05) - 1, abs=0.015)
+    assert abs(off["spread_only_rel"]) < 0.01
+    # a spread too wide (0.5 for 0.4): in the spread part only, exp((0.25 - 0.16) / 2) - 1
+    wide = damage_error_sources(d, mu, np.full(64, 0.5))
+    assert wide["log_var_error"] == pytest.approx(0.09, abs=0.015)
+    assert wide["spread_only_rel"] == pytest.approx(np.exp(0.045) - 1, abs=0.01)
+    assert abs(wide["mean_only_rel"]) < 0.01
+    # ln D_p skewed to the right (Gumbel, sd 0.6): the lognormal mean of its own log
+    # moments falls short of the mean of D_p (by about 4 %; sampling error about 0.3 %)
+    beta = 0.6 * np.sqrt(6) / np.pi
+    g = np.exp(mu[:, None] + rng.gumbel(0.0, beta, (64, 64)))
+    skew = damage_error_sources(g, np.log(g).mean(1), np.log(g).std(1, ddof=1))
+    assert skew["shape_rel"] < -0.025
+    with pytest.raises(InputError, match="r >= 2"):
+        damage_error_sources(d[:, :1], mu, sd)
+    with pytest.raises(InputError, match="> 0"):
+        damage_error_sources(-d, mu, sd)
