@@ -58,6 +58,31 @@ harmonics costs fewer multiply-adds per prediction than 128x128 without (about 1
 throughput on one thread). On small DOEs the harmonics overfit: on the quick preset's
 512 runs (128 x 4, 64 x 32 validation) 12 harmonics gave 36 / 128 against 8.5 / 17 without,
 so the quick preset keeps the plain speed.
+
+Where the remaining error of the paper preset comes from (issue 9; 96x96, 12 harmonics;
+the report's validation DOE of 64 points x 32 replicates, "R", and the benchmark's eight
+speed-averaged states against 64 speeds x 32 physics replicates, one thread):
+
+* Not the shape of the law: at every state the lognormal mean exp(ybar + s^2 / 2) of
+  the physics replicates' own log moments is within 0.7 % of their mean of D_p (ln D_p
+  is light-tailed, excess kurtosis -0.4 to -0.7), so a mixture cannot help; and hardly
+  the spread: the surrogate's sigma moves E[D_p] by 1.5 % at most. The misses are in
+  the mean of ln D_p (:func:`surrogate.validation.damage_error_sources`).
+* Mostly the road-phase noise of the training runs: four independent 8,192 x 1 DOEs
+  (design seeds 2014, 3001-3003) give mean z^2 on R of 2.3-4.4 / 3.3-4.4 per lane and
+  an RMS state error of 2.9-5.7 %, while two network seeds on one DOE differ by 0.6-1.8 %
+  RMS (correlation 0.83-0.98 of their state errors; more when early stopping picks
+  40-55 epochs): averaging networks (an ensemble) cannot remove it. The 1.6-1.9 /
+  1.9-2.2 above is one favourable DOE (seed 2014), on the set its settings were chosen
+  on. Early stopping, a fixed 120-epoch schedule, an offset of m ln(static stress) and
+  corrosion levels of equal weight all stay within that scatter. 16,384 runs: R 2.4 / 2.5, RMS state error 1.9 %; 24,576 runs: 2.6 / 2.4,
+  2.3 % (no further gain), at 3-5 times the training time.
+* One bias: D_p accelerates as the web nears its minimum thickness (lane 1, last
+  corrosion level: ln D_p - 3 ln S_static rises by 0.11 over the last step against
+  0.01-0.06 before), which the network smooths: on average -4 to -6 % at lane 1,
+  C = 5.5 mm (states 3 and 7 of the benchmark). The remaining web thickness
+  ln(t_w0 - 2C) as an extra input removes it (RMS state error 3.3 % against 4.3 %, four
+  DOEs) but did not lower z^2 on R (lane 1 3.6 -> 4.1), so it is not the default.
 """
 
 from __future__ import annotations
