@@ -317,9 +317,11 @@ def damage_error_sources(d: np.ndarray, mu: np.ndarray, sd: np.ndarray) -> dict:
     ``log_mean_error_se`` from the replicates), ``log_var_error`` (mean of sd^2 - s^2),
     ``mean_only_rel`` / ``spread_only_rel`` (the relative change of the lognormal mean
     of the physics log moments when only mu, or only sd, is the surrogate's), and
-    ``shape_rel``: the lognormal mean exp(ybar + s^2 / 2) averaged over the speeds against
-    the physics mean of D_p, about 0 when ln D_p is close to Gaussian (up to the
-    sampling error of few replicates).
+    ``shape_rel``: the lognormal mean of the physics log moments averaged over the
+    speeds against the physics mean of D_p, about 0 when ln D_p is close to Gaussian.
+    It uses exp(ybar + s^2 (r - 1) / (2 r)): E[exp(ybar)] = exp(mu + sigma^2 / (2 r)) for
+    Gaussian ln D_p, so the plain exp(ybar + s^2 / 2) reads high by about sigma^2 / (2 r)
+    (3 % at sigma 0.5 with 4 replicates).
     """
     from physics.errors import InputError
 
@@ -338,7 +340,7 @@ def damage_error_sources(d: np.ndarray, mu: np.ndarray, sd: np.ndarray) -> dict:
         "log_var_error": float(np.mean(sd**2 - s2)),
         "mean_only_rel": float(np.mean(np.exp(mu + s2 / 2))) / ln_phys - 1,
         "spread_only_rel": float(np.mean(np.exp(yb + sd**2 / 2))) / ln_phys - 1,
-        "shape_rel": ln_phys / float(d.mean()) - 1,
+        "shape_rel": float(np.mean(np.exp(yb + s2 * (r - 1) / (2 * r)))) / float(d.mean()) - 1,
     }
 
 

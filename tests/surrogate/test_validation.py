@@ -269,6 +269,11 @@ def test_damage_error_sources_separates_mean_spread_and_shape():
     g = np.exp(mu[:, None] + rng.gumbel(0.0, beta, (64, 64)))
     skew = damage_error_sources(g, np.log(g).mean(1), np.log(g).std(1, ddof=1))
     assert skew["shape_rel"] < -0.025
+    # four replicates of a lognormal law (sd 0.5): no shape error; exp(ybar + s^2 / 2)
+    # would read +3.2 % (the sampling error of 4,096 x 4 runs is 0.8 %)
+    mu4 = rng.normal(9.0, 0.5, 4096)
+    d4 = np.exp(mu4[:, None] + 0.5 * rng.standard_normal((4096, 4)))
+    assert abs(damage_error_sources(d4, mu4, np.full(4096, 0.5))["shape_rel"]) < 0.015
     with pytest.raises(InputError, match="r >= 2"):
         damage_error_sources(d[:, :1], mu, sd)
     with pytest.raises(InputError, match="> 0"):
