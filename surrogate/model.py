@@ -82,7 +82,9 @@ speed-averaged states against 64 speeds x 32 physics replicates, one thread):
   0.01-0.06 before), which the network smooths: on average -4 to -6 % at lane 1,
   C = 5.5 mm (states 3 and 7 of the benchmark). The remaining web thickness
   ln(t_w0 - 2C) as an extra input removes it (RMS state error 3.3 % against 4.3 %, four
-  DOEs) but did not lower z^2 on R (lane 1 3.6 -> 4.1), so it is not the default.
+  DOEs) but did not lower z^2 on R (lane 1 3.6 -> 4.1), so it is not the default. With
+  16,384 runs and that input all eight states passed the benchmark on both DOE pairs
+  tried (RMS 1.7 / 1.8 % against 1.9 / 3.0 % without it), z^2 on R 2.7-2.9 per lane.
 """
 
 from __future__ import annotations
