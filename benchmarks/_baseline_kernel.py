@@ -287,3 +287,47 @@ def integrate(
             for j in range(ny):
                 y[j] += dt / 6.0 * (kk[0, j] + 2.0 * kk[1, j] + 2.0 * kk[2, j] + kk[3, j])
         out_min_force[b] = pmin
+
+
+# -- not part of the verbatim copy: the product kernel's arguments in this kernel's form
+
+
+def legacy_blocks(blocks: np.ndarray, line_of: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The product's shared lines -> this kernel's per-crossing lines.
+
+    ``blocks`` (NL, n_el, 6, K) and ``line_of`` (B, W) indexing into it (the set-up since
+    issue 12: the batch's distinct wheel lines once) become ``(B, L, n_el, 6, K)`` blocks and
+    per-crossing line indices (each crossing's own distinct lines in the order its wheels
+    first meet them), as the set-up of commit b1b4284 built them.
+    """
+    nb, nw = line_of.shape
+    local = np.empty_like(line_of)
+    own: list[list[int]] = []
+    for b in range(nb):
+        seen: list[int] = []
+        for w in range(nw):
+            g = int(line_of[b, w])
+            if g not in seen:
+                seen.append(g)
+            local[b, w] = seen.index(g)
+        own.append(seen)
+    out = np.zeros((nb, max(len(s) for s in own)) + blocks.shape[1:])
+    for b, seen in enumerate(own):
+        out[b, : len(seen)] = blocks[seen]
+    return out, local
+
+
+def call(*args, seconds: list | None = None) -> None:
+    """This kernel on the product kernel's arguments (shared lines, trailing abort flag).
+
+    The conversion of the line blocks (:func:`legacy_blocks`, the copy the old set-up made)
+    is done before the clock starts; ``seconds`` gets the kernel's own wall time.
+    """
+    import time
+
+    a = list(args[:-1])  # it predates the trailing abort flag
+    a[5], a[6] = legacy_blocks(a[5], a[6])
+    t = time.perf_counter()
+    integrate(*a)
+    if seconds is not None:
+        seconds.append(time.perf_counter() - t)

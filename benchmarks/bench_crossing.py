@@ -52,15 +52,10 @@ def _spread(ts) -> str:
 
 @contextlib.contextmanager
 def _kernel_swapped(integrate, seconds: list[float]):
-    """Run the solver with ``integrate`` as its kernel, appending each call's wall time."""
-
-    def timed(*a):
-        t = time.perf_counter()
-        integrate(*a)
-        seconds.append(time.perf_counter() - t)
-
+    """Run the solver with ``integrate(*args, seconds=...)`` as its kernel; it appends its
+    own wall time to ``seconds``."""
     orig = solver._integrator
-    solver._integrator = lambda opts: timed
+    solver._integrator = lambda opts: lambda *a: integrate(*a, seconds=seconds)
     try:
         yield
     finally:
@@ -74,10 +69,14 @@ def compare_kernels(bridge, truck, roads, speeds, repeats: int) -> dict:
 
     from physics.dynamics import _kernel
 
-    def baseline(*a):  # it predates the solver's trailing abort-flag argument
-        _baseline_kernel.integrate(*a[:-1])
+    def new(*a, seconds):
+        t = time.perf_counter()
+        _kernel.integrate(*a)
+        seconds.append(time.perf_counter() - t)
 
-    kernels = {"new": _kernel.integrate, "baseline": baseline}
+    # the baseline converts the product's shared line blocks to its per-crossing copies
+    # (what the old set-up built) before its clock starts: counted in its batch wall time
+    kernels = {"new": new, "baseline": _baseline_kernel.call}
     wall: dict[str, list[float]] = {k: [] for k in kernels}
     integ: dict[str, list[float]] = {k: [] for k in kernels}
     n = len(speeds)

@@ -62,7 +62,7 @@ def main() -> None:
     sys.path.insert(0, str(ROOT / "benchmarks"))
     import _baseline_kernel as base
 
-    cs = run(lambda *a: base.integrate(*a[:-1]))  # it predates the trailing abort flag
+    cs = run(base.call)  # the product's arguments in the old kernel's form
     arrays = {}
     for k, c in enumerate(cs):
         arrays[f"stress_{k}"] = c.stress

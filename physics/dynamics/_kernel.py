@@ -3,29 +3,34 @@
 One call integrates a batch of crossings. The crossings are sorted by their
 number of steps and taken ``LANES`` at a time: the state of a lane group is
 held as structure-of-arrays (``y[dof, lane]``) and every state-dependent
-operation is a loop over the lanes, which LLVM turns into SIMD instructions;
-``numba.prange`` spreads the groups over the cores. Each lane keeps its own
-step and step count (a lane that has finished stops recording; sorting keeps
-the groups' step counts close), so a crossing alone and the same crossing in
-any batch give the same numbers: no operation mixes lanes, and the only terms
-a group adds to a lane are exact zeros.
+operation is a loop over the lanes, which LLVM turns into SIMD instructions
+(eight float64 lanes: two AVX2 registers per value, two independent streams);
+``numba.prange`` spreads the groups over the cores, in a snake order of their
+lengths so that each core gets short and long crossings alike. Each lane keeps
+its own step and step count (a lane that has finished stops recording; sorting
+keeps the groups' step counts close), so a crossing alone and the same crossing
+in any batch give the same numbers: no operation mixes lanes, and the only
+terms a group adds to a lane are exact zeros.
 
 The wheel positions of a fixed-step crossing are known in advance
-(``x = x0 + v t - x_wheel``), so the bridge line functions (Hermite in x,
-stored per element as six contiguous coefficient rows) and the road grid
+(``x = x0 + v t - x_wheel``), so the bridge line functions and the road grid
 (cubic Hermite with exact slopes) are sampled once per step at the two
 positions RK4 visits (``t + dt/2`` for stages 2 and 3, ``t + dt`` for stage
 4, reused as stage 1 of the next step) instead of at every stage; a wheel
-off the span in every lane of a group is skipped. Per stage the kernel forms
-the tyre forces from the relative displacement and velocity, clips them at
-zero (lift-off), and accumulates modal and vehicle forces; the vehicle
-matrices ``M^-1 K``, ``M^-1 C``, ``M^-1 T^T`` and ``T`` are applied through
-their non-zero pattern (the union over the group's lanes). Sums run in the
-same order as the one-crossing-per-iteration kernel this replaced (issue 12),
-so results agree with it to round-off (stage 4's time ``(n + 1) dt`` instead
-of ``n dt + dt``). No fast-math flags: no contraction into FMA, no
-reassociation. All arrays are float64; shapes are documented in
-:func:`integrate`.
+off the span in every lane of a group is skipped. The line functions (Hermite
+in x, one table per distinct wheel line of the batch, shared by its crossings)
+are evaluated by Horner's scheme from per-element cubics in the local
+coordinate (:func:`element_polynomials`). Per stage the kernel forms the tyre
+forces from the relative displacement and velocity, clips them at zero
+(lift-off), and accumulates modal and vehicle forces; the vehicle matrices
+``M^-1 K``, ``M^-1 C``, ``M^-1 T^T`` and ``T`` are applied through their
+non-zero pattern (the union over the group's lanes), a row at a time with the
+row's sum held in registers, its terms in the order of the dense sweeps.
+Results agree with the one-crossing-per-iteration kernel this replaced (issue
+12; ``benchmarks/_baseline_kernel.py``) to round-off: the Horner form and
+stage 4's time ``(n + 1) dt`` instead of ``n dt + dt`` change the last bits.
+No fast-math flags: no contraction into FMA, no reassociation. All arrays are
+float64; shapes are documented in :func:`integrate`.
 """
 
 from __future__ import annotations
@@ -33,10 +38,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["integrate", "element_blocks", "LANES", "ABORT_EVERY"]
+__all__ = ["integrate", "element_blocks", "element_polynomials", "LANES", "ABORT_EVERY", "N_ROWS"]
 
-#: Crossings integrated together in one SIMD lane group (four float64 in an AVX2 register).
-LANES = 4
+#: Crossings integrated together in one SIMD lane group (eight float64: two AVX2 registers;
+#: 1.13x the throughput of four on this machine's batch of 256, bitwise the same results).
+LANES = 8
+#: Rows of a wheel line's per-element polynomial table (:func:`element_polynomials`).
+N_ROWS = 7
 #: Steps between two reads of :func:`integrate`'s ``abort`` flag, which another thread may
 #: set while the kernel runs without the GIL (how Ctrl-C reaches it: see
 #: ``physics.dynamics.solver.interrupt_kernels``); a load and a compare, free beside a step.
@@ -62,6 +70,41 @@ def element_blocks(lines: np.ndarray) -> np.ndarray:
             axis=-2,
         )
     )
+
+
+@njit(cache=True)
+def element_polynomials(blocks, le):
+    """(NL, n_el, 6, K) element blocks -> (NL, n_el, N_ROWS, K) cubics in the local coordinate.
+
+    On element ``e`` with ``xi = x / le - e`` in [0, 1] a line function is
+    ``h0 A_e + h1 B_e + h2 A_e+1 + h3 B_e+1 + (1 - xi) C_e + xi C_e+1`` (cubic Hermite values
+    ``A`` and slopes ``B``, linear part ``C``). Collected in powers of ``xi`` it is
+    ``c0 + xi (c1 + xi (c2 + xi c3))`` and its x-slope ``d1 + xi (d2 + xi d3)`` with
+    ``d = (c1, 2 c2, 3 c3) / le``: rows ``c0, c1, c2, c3, d1, d2, d3``. Horner's scheme takes 6
+    flops for a value and 5 for a slope where the Hermite form took 11 and 12.
+    """
+    nl, n_el, _, nk = blocks.shape
+    out = np.empty((nl, n_el, N_ROWS, nk))
+    for li in range(nl):
+        for e in range(n_el):
+            for k in range(nk):
+                a0 = blocks[li, e, 0, k]
+                b0 = blocks[li, e, 1, k] * le
+                a1 = blocks[li, e, 2, k]
+                b1 = blocks[li, e, 3, k] * le
+                l0 = blocks[li, e, 4, k]
+                l1 = blocks[li, e, 5, k]
+                c1 = b0 - l0 + l1
+                c2 = -3.0 * a0 - 2.0 * b0 + 3.0 * a1 - b1
+                c3 = 2.0 * a0 + b0 - 2.0 * a1 + b1
+                out[li, e, 0, k] = a0 + l0
+                out[li, e, 1, k] = c1
+                out[li, e, 2, k] = c2
+                out[li, e, 3, k] = c3
+                out[li, e, 4, k] = c1 / le
+                out[li, e, 5, k] = 2.0 * c2 / le
+                out[li, e, 6, k] = 3.0 * c3 / le
+    return out
 
 
 @njit(cache=True, inline="always")
@@ -108,14 +151,14 @@ def _road(rflat, dflat, row, gdx, wts):
     return r, dr
 
 
-# -- four-lane values: a crossing per lane, held as tuples so that they live in registers
+# -- LANES-wide values: a crossing per lane, held as tuples so that they live in registers
 # (numba's arrays may alias one another, which keeps LLVM from vectorising loops over lanes
 # and from holding accumulators in registers; tuples are plain SSA values)
 
 
 @njit(cache=True, inline="always")
 def _ld(a, r):
-    return (a[r, 0], a[r, 1], a[r, 2], a[r, 3])
+    return (a[r, 0], a[r, 1], a[r, 2], a[r, 3], a[r, 4], a[r, 5], a[r, 6], a[r, 7])
 
 
 @njit(cache=True, inline="always")
@@ -124,26 +167,30 @@ def _st(a, r, x):
     a[r, 1] = x[1]
     a[r, 2] = x[2]
     a[r, 3] = x[3]
+    a[r, 4] = x[4]
+    a[r, 5] = x[5]
+    a[r, 6] = x[6]
+    a[r, 7] = x[7]
 
 
 @njit(cache=True, inline="always")
 def _add(x, y):
-    return (x[0] + y[0], x[1] + y[1], x[2] + y[2], x[3] + y[3])
+    return (x[0] + y[0], x[1] + y[1], x[2] + y[2], x[3] + y[3], x[4] + y[4], x[5] + y[5], x[6] + y[6], x[7] + y[7])
 
 
 @njit(cache=True, inline="always")
 def _sub(x, y):
-    return (x[0] - y[0], x[1] - y[1], x[2] - y[2], x[3] - y[3])
+    return (x[0] - y[0], x[1] - y[1], x[2] - y[2], x[3] - y[3], x[4] - y[4], x[5] - y[5], x[6] - y[6], x[7] - y[7])
 
 
 @njit(cache=True, inline="always")
 def _mul(x, y):
-    return (x[0] * y[0], x[1] * y[1], x[2] * y[2], x[3] * y[3])
+    return (x[0] * y[0], x[1] * y[1], x[2] * y[2], x[3] * y[3], x[4] * y[4], x[5] * y[5], x[6] * y[6], x[7] * y[7])
 
 
 @njit(cache=True, inline="always")
 def _smul(s, x):
-    return (s * x[0], s * x[1], s * x[2], s * x[3])
+    return (s * x[0], s * x[1], s * x[2], s * x[3], s * x[4], s * x[5], s * x[6], s * x[7])
 
 
 @njit(cache=True, inline="always")
@@ -154,6 +201,10 @@ def _clip0(x):
         0.0 if x[1] < 0.0 else x[1],
         0.0 if x[2] < 0.0 else x[2],
         0.0 if x[3] < 0.0 else x[3],
+        0.0 if x[4] < 0.0 else x[4],
+        0.0 if x[5] < 0.0 else x[5],
+        0.0 if x[6] < 0.0 else x[6],
+        0.0 if x[7] < 0.0 else x[7],
     )
 
 
@@ -214,6 +265,18 @@ def _lane_rows(a, lanes, n_real):
     return out
 
 
+@njit(cache=True)
+def _row_starts(outer, n):
+    """Start of each of the ``n`` rows in a pattern sorted by row (``outer``); (n + 1,)."""
+    starts = np.zeros(n + 1, np.int64)
+    for p in range(outer.size):
+        starts[outer[p] + 1] = p + 1
+    for r in range(n):
+        if starts[r + 1] < starts[r]:
+            starts[r + 1] = starts[r]
+    return starts
+
+
 @njit(parallel=True, cache=True, nogil=True)
 def integrate(
     dts,
@@ -251,8 +314,8 @@ def integrate(
     """Integrate ``B`` crossings with fixed-step RK4.
 
     Shapes: ``dts, speed, x0, gx0`` (B,); ``n_steps`` (B,) int; ``omega, zeta`` (M,);
-    ``blocks`` (B, L, n_el, 6, M + D) line coefficients of L distinct wheel lines;
-    ``line_of`` (B, W) int, the line of each wheel; ``smodal`` (D, M);
+    ``blocks`` (NL, n_el, 6, M + D) element blocks (:func:`element_blocks`) of the batch's NL
+    distinct wheel lines; ``line_of`` (B, W) int, the line of each wheel; ``smodal`` (D, M);
     ``minv_k, minv_c`` (B, V, V); ``minv_tt`` (B, V, W); ``tmap`` (B, W, V);
     ``kt, ct, ps, wx`` (B, W); ``track`` (B, W) int; ``y0`` (B, 2M + 2V);
     ``rg, drg`` (B, 2, G) road grids. Outputs, every ``record_every``-th step:
@@ -260,7 +323,8 @@ def integrate(
     skipped when given with a zero leading dimension; ``out_min_force`` (B,).
     ``abort`` (1,) int: read every ``ABORT_EVERY`` steps; non-zero stops the call early.
     """
-    nb = blocks.shape[0]
+    nb = dts.shape[0]
+    blocks = element_polynomials(blocks, le)
     order = np.argsort(n_steps, kind="mergesort")
     n_groups = (nb + LANES - 1) // LANES
     if n_groups == 1:  # one group: in this thread (a prange would wake the thread pool,
@@ -273,7 +337,12 @@ def integrate(
             y0, rg, drg, gx0, gdx, out_stress, out_force, out_q, out_min_force, abort,
         )  # fmt: skip
         return
-    for g in prange(n_groups):
+    # prange hands each thread an equal run of consecutive iterations: taken in the order of
+    # the groups' lengths, one thread would get all the slow (long) crossings (3/4 efficiency
+    # on two threads for speeds 10-30 m/s). A snake order (shortest, longest, second
+    # shortest, ...) gives every run short and long groups alike.
+    for gg in prange(n_groups):
+        g = gg // 2 if gg % 2 == 0 else n_groups - 1 - gg // 2
         lanes = np.empty(LANES, np.int64)
         n_real = min(LANES, nb - g * LANES)
         for ln in range(LANES):
@@ -322,19 +391,16 @@ def _integrate_group(
     ktl = _lane_rows(kt, lanes, n_real)
     ctl = _lane_rows(ct, lanes, n_real)
     psl = _lane_rows(ps, lanes, n_real)
-    # vehicle matrices through their non-zero patterns, visited as the dense sweeps would:
-    # M^-1 K, M^-1 C by DOF m then row j; M^-1 T^T by wheel i then row j; T by wheel then DOF
+    # vehicle matrices through their non-zero patterns, row by row (row j's sum in a register,
+    # its terms in the order of the dense sweeps: M^-1 K, M^-1 C by DOF m, then M^-1 T^T by
+    # wheel i); T by wheel then DOF
     none = np.zeros((0, 0, 0))
-    pm, pr, kv, cv = _pattern(minv_k, minv_c, lanes, n_real, True)
-    tt_c, tt_r, tt_v, _ = _pattern(minv_tt, none, lanes, n_real, True)
+    k_r, k_m, kv, cv = _pattern(minv_k, minv_c, lanes, n_real, False)
+    t_r, t_i, tt_v, _ = _pattern(minv_tt, none, lanes, n_real, False)
     tm_r, tm_c, tm_v, _ = _pattern(tmap, none, lanes, n_real, False)
-    # wheel i's rows of the T pattern: tm_r is sorted
-    tm_0 = np.zeros(nw + 1, np.int64)
-    for p in range(tm_r.size):
-        tm_0[tm_r[p] + 1] = p + 1
-    for i in range(nw):
-        if tm_0[i + 1] < tm_0[i]:
-            tm_0[i + 1] = tm_0[i]
+    k_0 = _row_starts(k_r, nv)
+    t_0 = _row_starts(t_r, nv)
+    tm_0 = _row_starts(tm_r, nw)  # wheel i's entries of T
     # sampled line functions and road: slots 0/1 the whole-step times (alternating), 2 the half
     psi = np.zeros((3 * nw * ncol, LANES))
     vdpsi = np.zeros((3 * nw * nm, LANES))
@@ -347,12 +413,12 @@ def _integrate_group(
     kk = np.empty((4 * ny, LANES))
     pw = np.zeros((nw, LANES))
     sig = np.zeros((nd, LANES))
-    acc = np.empty((nv, LANES))
+    dpw = np.zeros((nw, LANES))  # P - P_s
     pmin = np.full(LANES, np.inf)
-    zero = (0.0, 0.0, 0.0, 0.0)
+    zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     # per-lane tables of the sampling, and flat views of the blocks and road grids
-    n_lines, n_el = blocks.shape[1], blocks.shape[2]
-    bflat = blocks.reshape(blocks.shape[0] * n_lines * n_el * 6, ncol)
+    n_el = blocks.shape[1]
+    bflat = blocks.reshape(blocks.shape[0] * n_el * N_ROWS, ncol)
     rflat = rg.reshape(rg.shape[0] * 2, rg.shape[2])
     dflat = drg.reshape(drg.shape[0] * 2, drg.shape[2])
     lane_f = np.zeros((3, LANES))
@@ -367,10 +433,9 @@ def _integrate_group(
         for i in range(nw):
             wxl[i, ln] = wx[b, i]
             trkl[i, ln] = 2 * b + track[b, i]
-            blk0[i, ln] = (b * n_lines + line_of[b, i]) * n_el * 6
+            blk0[i, ln] = line_of[b, i] * n_el * N_ROWS
     fc = 0
     n_grid = rflat.shape[1]
-    inv_le = 1.0 / le
     for n in range(nmax + 1):
         if n % ABORT_EVERY == 0 and abort[0] != 0:
             return
@@ -424,34 +489,16 @@ def _integrate_group(
                             if e > n_el - 1:
                                 e = n_el - 1
                             xi = xw / le - e
-                            x2 = xi * xi
-                            x3 = x2 * xi
-                            h0 = 1 - 3 * x2 + 2 * x3
-                            h1 = le * (xi - 2 * x2 + x3)
-                            h2 = 3 * x2 - 2 * x3
-                            h3 = le * (-x2 + x3)
-                            l0 = 1.0 - xi
-                            g0 = (-6 * xi + 6 * x2) / le
-                            g1 = 1 - 4 * xi + 3 * x2
-                            g2 = (6 * xi - 6 * x2) / le
-                            g3 = -2 * xi + 3 * x2
-                            rb = blk0[i, ln] + 6 * e
+                            rb = blk0[i, ln] + N_ROWS * e
                             for k in range(nc):
-                                psi[w * ncol + k, ln] = (
-                                    h0 * bflat[rb, k]
-                                    + h1 * bflat[rb + 1, k]
-                                    + h2 * bflat[rb + 2, k]
-                                    + h3 * bflat[rb + 3, k]
-                                    + l0 * bflat[rb + 4, k]
-                                    + xi * bflat[rb + 5, k]
+                                psi[w * ncol + k, ln] = bflat[rb, k] + xi * (
+                                    bflat[rb + 1, k]
+                                    + xi * (bflat[rb + 2, k] + xi * bflat[rb + 3, k])
                                 )
                             for k in range(nm):
                                 vdpsi[w * nm + k, ln] = v * (
-                                    g0 * bflat[rb, k]
-                                    + g1 * bflat[rb + 1, k]
-                                    + g2 * bflat[rb + 2, k]
-                                    + g3 * bflat[rb + 3, k]
-                                    + (bflat[rb + 5, k] - bflat[rb + 4, k]) * inv_le
+                                    bflat[rb + 4, k]
+                                    + xi * (bflat[rb + 5, k] + xi * bflat[rb + 6, k])
                                 )
                         elif was_on[w, ln]:  # off the span: zero, once
                             was_on[w, ln] = 0
@@ -525,21 +572,20 @@ def _integrate_group(
                             _st(sig, d, _sub(_ld(sig, d), _mul(p_i, _ld(psi, w * ncol + nm + d))))
                 # phase: contact
             # phase: vehicle
-            # vehicle: M^-1 (-K x - C x' + T^T (P - P_s)), as sparse column sweeps
+            # vehicle: M^-1 (-K x - C x' + T^T (P - P_s)), as sparse row sums
+            for i in range(nw):
+                _st(dpw, i, _sub(_ld(pw, i), _ld(psl, i)))
             for j in range(nv):
                 _st(kk, o + iv + j, _ld(yt, ivd + j))
-                _st(acc, j, zero)
-            for q in range(pm.size):
-                j = pr[q]
-                m = pm[q]
-                kc = _add(_mul(_ld(kv, q), _ld(yt, iv + m)), _mul(_ld(cv, q), _ld(yt, ivd + m)))
-                _st(acc, j, _sub(_ld(acc, j), kc))
-            for q in range(tt_r.size):
-                j = tt_r[q]
-                i = tt_c[q]
-                _st(acc, j, _add(_ld(acc, j), _mul(_ld(tt_v, q), _sub(_ld(pw, i), _ld(psl, i)))))
-            for j in range(nv):
-                _st(kk, o + ivd + j, _ld(acc, j))
+                a = zero
+                for q in range(k_0[j], k_0[j + 1]):
+                    m = k_m[q]
+                    a = _sub(
+                        a, _add(_mul(_ld(kv, q), _ld(yt, iv + m)), _mul(_ld(cv, q), _ld(yt, ivd + m)))
+                    )
+                for q in range(t_0[j], t_0[j + 1]):
+                    a = _add(a, _mul(_ld(tt_v, q), _ld(dpw, t_i[q])))
+                _st(kk, o + ivd + j, a)
             # phase: record
             if st == 0:
                 for ln in range(n_real):

@@ -59,14 +59,15 @@ def integrate_torch(
     def t(a, dtype=torch.float64):
         return torch.as_tensor(np.ascontiguousarray(a), dtype=dtype, device=dev)
 
-    nb, n_lines, n_el, _, n_cols = blocks.shape
+    nb = dts.shape[0]
+    n_lines, n_el, _, n_cols = blocks.shape
     nw = line_of.shape[1]
     nm = omega.shape[0]
     nd = smodal.shape[0]
     nv = minv_k.shape[1]
     dts_t, v, x0_t, gx0_t = t(dts), t(speed), t(x0), t(gx0)
     om, ze, sm = t(omega), t(zeta), t(smodal)
-    blk_all = t(blocks).reshape(nb * n_lines * n_el, 6, n_cols)
+    blk_all = t(blocks).reshape(n_lines * n_el, 6, n_cols)
     line_t = t(line_of, torch.int64)
     mk, mc, mtt, tm = t(minv_k), t(minv_c), t(minv_tt), t(tmap)
     kt_t, ct_t, ps_t, wx_t = t(kt), t(ct), t(ps), t(wx)
@@ -75,7 +76,6 @@ def integrate_torch(
     trk = t(track, torch.int64) * n_grid
     y = t(y0).clone()
     steps = t(n_steps, torch.int64)
-    bidx = torch.arange(nb, device=dev)[:, None]
     keep_f, keep_q = out_force.shape[0] > 0, out_q.shape[0] > 0
     n_rec = out_stress.shape[1]
     rec_s = torch.zeros((nb, n_rec, nd), dtype=torch.float64, device=dev)
@@ -131,7 +131,7 @@ def integrate_torch(
             ],
             dim=-1,
         )
-        flat = (bidx * n_lines + line_t) * n_el + e
+        flat = line_t * n_el + e
         blk = blk_all[flat]  # (B, W, 6, n_cols)
         onf = on.to(torch.float64)
         psi = torch.einsum("bwc,bwck->bwk", h, blk[..., :nm]) * onf[..., None]

@@ -601,33 +601,29 @@ def _group_steps(bridge, prep: PreparedBatch, idx: list[int], dt: np.ndarray) ->
 def _wheel_line_blocks(
     bridge, prep: PreparedBatch, idx: list[int], lat: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Each wheel's line index and the element blocks of each crossing's distinct wheel lines.
+    """Each wheel's line index and the element blocks of the batch's distinct wheel lines.
 
-    Returns ``line_of`` (nb, n_wheels) and ``blocks`` (nb, n_lines, n_elements, 6, modes +
-    details); the blocks of a line are computed once per batch (``prep.line_cache``).
+    Returns ``line_of`` (nb, n_wheels), an index into ``blocks`` (n_lines, n_elements, 6,
+    modes + details); the crossings of a batch on the same lane and offset share their
+    lines, so a DOE batch holds a few lines, not a copy per crossing. The blocks of a line
+    are computed once per batch (``prep.line_cache``).
     """
     from ._kernel import element_blocks
 
     nw = prep.vehicles[idx[0]].n_wheels
     line_of = np.empty((len(idx), nw), np.int64)
-    wheel_lines: list[list[float]] = []
+    ys: dict[float, int] = {}
     for k, i in enumerate(idx):
-        v = prep.vehicles[i]
-        ys: list[float] = []
+        wy = prep.vehicles[i].wheel_y_m
         for w in range(nw):
-            y = round(float(lat[k] + v.wheel_y_m[w]), 12)
-            if y not in ys:
-                ys.append(y)
-            line_of[k, w] = ys.index(y)
-            if y not in prep.line_cache:
-                prep.line_cache[y] = element_blocks(bridge.wheel_line(y))
-        wheel_lines.append(ys)
-    n_lines = max(len(ys) for ys in wheel_lines)
-    mm = bridge.modal
-    blocks = np.zeros((len(idx), n_lines, bridge.spec.n_elements, 6, mm.n_modes + len(mm.details)))
-    for k, ys in enumerate(wheel_lines):
-        for j, y in enumerate(ys):
-            blocks[k, j] = prep.line_cache[y]
+            y = round(float(lat[k] + wy[w]), 12)
+            j = ys.get(y)
+            if j is None:
+                j = ys[y] = len(ys)
+                if y not in prep.line_cache:
+                    prep.line_cache[y] = element_blocks(bridge.wheel_line(y))
+            line_of[k, w] = j
+    blocks = np.stack([prep.line_cache[y] for y in ys])
     return line_of, blocks
 
 

@@ -46,12 +46,16 @@ def test_equals_the_replaced_kernel_to_round_off(crossings):
 
 
 def test_a_crossing_alone_equals_it_in_any_lane_group(paper_bridge, hs20):
-    # six crossings: one full group of four, one group padded with two copies
+    from physics.dynamics._kernel import LANES
+
+    # LANES + 3 crossings: one full lane group, one group padded with copies of its last
+    n = LANES + 3
     rng = np.random.default_rng(7)
-    speeds = rng.uniform(10, 30, 6)
-    roads = [physics.RoadProfile.from_class("good", seed=s) for s in range(6)]
-    batch = physics.simulate_batch(paper_bridge, hs20, roads, speeds, lane=[0, 1, 0, 1, 0, 1])
-    for i in (0, 3, 5):
+    speeds = rng.uniform(10, 30, n)
+    roads = [physics.RoadProfile.from_class("good", seed=s) for s in range(n)]
+    lanes = [k % 2 for k in range(n)]
+    batch = physics.simulate_batch(paper_bridge, hs20, roads, speeds, lane=lanes)
+    for i in (0, LANES - 1, n - 1):
         one = physics.simulate(paper_bridge, hs20, roads[i], speeds[i], lane=i % 2)
         assert_array_equal(batch[i].stress, one.stress)  # bitwise
         assert_array_equal(batch[i].tyre_force, one.tyre_force)
