@@ -108,13 +108,14 @@ def element_polynomials(blocks, le):
 
 
 @njit(cache=True, inline="always")
-def _road_weights(gx0, gdx, n, x):
+def _road_weights(gx0, gdx, inv_gdx, n, x):
     """Grid cell ``j`` and cubic-Hermite weights of the road grid (``n`` points) at ``x``.
 
     Returns ``j`` and the weights of ``r[j], gdx dr[j], r[j+1], gdx dr[j+1]`` in the
-    elevation, then of ``r[j], r[j+1]`` (over ``gdx``) and ``dr[j], dr[j+1]`` in the slope.
+    elevation, then of ``r[j], r[j+1]`` and ``dr[j], dr[j+1]`` in the slope (``inv_gdx`` is
+    ``1 / gdx``: multiplications, not divisions, in the step loop).
     """
-    g = (x - gx0) / gdx
+    g = (x - gx0) * inv_gdx
     j = int(np.floor(g))
     if j < 0:
         j = 0
@@ -133,21 +134,21 @@ def _road_weights(gx0, gdx, n, x):
         (s3 - 2 * s2 + s) * gdx,
         -2 * s3 + 3 * s2,
         (s3 - s2) * gdx,
-        6 * s2 - 6 * s,
-        -6 * s2 + 6 * s,
+        (6 * s2 - 6 * s) * inv_gdx,
+        (-6 * s2 + 6 * s) * inv_gdx,
         3 * s2 - 4 * s + 1,
         3 * s2 - 2 * s,
     )
 
 
 @njit(cache=True, inline="always")
-def _road(rflat, dflat, row, gdx, wts):
+def _road(rflat, dflat, row, wts):
     """Road elevation and slope on grid row ``row`` (weights from :func:`_road_weights`)."""
     j, a0, a1, a2, a3, c0, c1, c2, c3 = wts
     r0, r1 = rflat[row, j], rflat[row, j + 1]
     d0, d1 = dflat[row, j], dflat[row, j + 1]
     r = a0 * r0 + a1 * d0 + a2 * r1 + a3 * d1
-    dr = (c0 * r0 + c1 * r1) / gdx + (c2 * d0 + c3 * d1)
+    dr = (c0 * r0 + c1 * r1) + (c2 * d0 + c3 * d1)
     return r, dr
 
 
@@ -436,6 +437,8 @@ def _integrate_group(
             blk0[i, ln] = line_of[b, i] * n_el * N_ROWS
     fc = 0
     n_grid = rflat.shape[1]
+    inv_gdx = 1.0 / gdx
+    inv_le = 1.0 / le
     for n in range(nmax + 1):
         if n % ABORT_EVERY == 0 and abort[0] != 0:
             return
@@ -471,24 +474,25 @@ def _integrate_group(
                     xf = lane_f[0, ln] + v * ts[ln]
                     gx0_l = lane_f[2, ln]
                     x_prev = np.nan
-                    wts = _road_weights(gx0_l, gdx, n_grid, 0.0)
+                    wts = _road_weights(gx0_l, gdx, inv_gdx, n_grid, 0.0)
                     for i in range(nw):
                         w = sl * nw + i
                         xw = xf - wxl[i, ln]
                         if xw != x_prev:  # the wheels of an axle share their weights
-                            wts = _road_weights(gx0_l, gdx, n_grid, xw)
+                            wts = _road_weights(gx0_l, gdx, inv_gdx, n_grid, xw)
                             x_prev = xw
-                        r, dr = _road(rflat, dflat, trkl[i, ln], gdx, wts)
+                        r, dr = _road(rflat, dflat, trkl[i, ln], wts)
                         road[w, ln] = r
                         vdroad[w, ln] = v * dr
                         # phase: shape
                         if (xw >= 0.0) and (xw <= span):
                             anyon[w] = 1
                             was_on[w, ln] = 1
-                            e = int(xw / le)
+                            xl = xw * inv_le
+                            e = int(xl)
                             if e > n_el - 1:
                                 e = n_el - 1
-                            xi = xw / le - e
+                            xi = xl - e
                             rb = blk0[i, ln] + N_ROWS * e
                             for k in range(nc):
                                 psi[w * ncol + k, ln] = bflat[rb, k] + xi * (
