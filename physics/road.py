@@ -20,6 +20,7 @@ Bumps are raised-cosine humps ``h (1 - cos(2 pi s / l)) / 2`` over a length l
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -35,6 +36,7 @@ __all__ = [
     "N0",
     "RoadProfile",
     "RoadRealisation",
+    "realise_batch",
     "Bump",
     "phi_n0_of_class",
     "road_class_of",
@@ -218,35 +220,143 @@ class RoadProfile:
         dx_m : grid spacing, m; must resolve the shortest wavelength (dx <= 1 / (4 n_max)).
         rng : source of the phases; defaults to ``default_rng(self.seed)``.
         """
-        positive("length_m", length_m, "m")
-        positive("dx_m", dx_m, "m")
-        if dx_m > 1.0 / (4.0 * self.n_max):
-            raise InputError(
-                f"dx_m={dx_m} m does not resolve n_max={self.n_max} cycle/m; use dx_m <= "
-                f"{1 / (4 * self.n_max):.4g} m"
-            )
         rng = rng if rng is not None else np.random.default_rng(self.seed)
-        n_pts = int(np.ceil(length_m / dx_m)) + 2
-        n_fft = 1 << int(np.ceil(np.log2(n_pts)))
-        dn = 1.0 / (n_fft * dx_m)
-        k = np.arange(int(np.ceil(self.n_min / dn)), int(np.floor(self.n_max / dn)) + 1)
-        n = k * dn
-        amp = np.sqrt(2.0 * self.psd(n) * dn) if self.phi_n0 > 0 else np.zeros(n.size)
-        theta = rng.uniform(0.0, 2.0 * np.pi, (2, n.size))
-        x = x_start_m + dx_m * np.arange(n_pts)
-        own = np.zeros((1, n_pts))
-        d_own = np.zeros((1, n_pts))
-        if self.phi_n0 > 0 and n.size:
-            # x_j = sum_k a_k cos(2 pi k j / N + phase_k) is irfft of X_k = (N / 2) a_k e^(i phase_k)
-            tracks = 1 if self.coherence == 1.0 else 2  # a second draw only when it is mixed in
-            spec = np.zeros((2 * tracks, n_fft // 2 + 1), complex)
-            ph = amp * np.exp(1j * (theta[:tracks] + 2 * np.pi * n * x_start_m)) * (n_fft / 2)
-            spec[:tracks, k] = ph
-            spec[tracks:, k] = ph * (2j * np.pi * n)
-            z = sp_fft.irfft(spec, n=n_fft, axis=-1, workers=-1)[:, :n_pts]
-            own, d_own = z[:tracks], z[tracks:]
-        r, dr = self._tracks(x, own, d_own)
-        return RoadRealisation(self, x, r, dr, n, amp, theta)
+        x, r, dr, (n, amp, theta) = _realise(
+            [self], [rng], x_start_m, length_m, dx_m, None, None, keep=True
+        )
+        return RoadRealisation(self, x, r[0], dr[0], n, amp[0], theta[0])
+
+
+def realise_batch(
+    profiles: Sequence[RoadProfile],
+    rngs: Sequence[np.random.Generator],
+    x_start_m: float,
+    length_m: float,
+    *,
+    dx_m: float = 0.02,
+    out_r: np.ndarray | None = None,
+    out_dr: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Draw many roads on one grid, all inverse FFTs in one call.
+
+    Row ``i`` holds the same numbers as ``profiles[i].realise(x_start_m, length_m,
+    dx_m=dx_m, rng=rngs[i]).r`` (and ``.dr``): each road draws its phases from its own
+    generator, whatever the other roads in the batch or its place among them.
+
+    Parameters
+    ----------
+    profiles, rngs : one profile and one generator per road (n,).
+    x_start_m, length_m, dx_m : the grid, m (see :meth:`RoadProfile.realise`).
+    out_r, out_dr : optional arrays (n, 2, >= n_points) to fill (columns beyond the
+        grid are left as they are), e.g. a solver's own arrays, so nothing is copied twice.
+
+    Returns
+    -------
+    x : (n_points,) grid, m; r, dr : (n, 2, n_points) elevation (m) and slope of the
+    left and right track of every road (views of ``out_r`` / ``out_dr`` when given).
+    """
+    if len(profiles) != len(rngs):
+        raise InputError(f"{len(profiles)} profiles but {len(rngs)} generators")
+    x, r, dr, _ = _realise(profiles, rngs, x_start_m, length_m, dx_m, out_r, out_dr)
+    return x, r, dr
+
+
+#: Roads whose spectra go through one inverse-FFT call (bounds the temporary arrays:
+#: 64 roads of 2 tracks and 8192 points are ~17 MB of spectra and ~17 MB of profiles).
+_FFT_BLOCK = 64
+
+
+def _realise(profiles, rngs, x_start_m, length_m, dx_m, out_r, out_dr, keep=False):
+    """The road grid, each profile's tracks on it and (``keep``) its harmonics; see
+    :func:`realise_batch`. The phases are drawn road by road, in order, each from its own
+    generator; the inverse FFTs of roads sharing a wave-number band run together."""
+    positive("length_m", length_m, "m")
+    positive("dx_m", dx_m, "m")
+    for p in profiles:
+        if dx_m > 1.0 / (4.0 * p.n_max):
+            raise InputError(
+                f"dx_m={dx_m} m does not resolve n_max={p.n_max} cycle/m; use dx_m <= "
+                f"{1 / (4 * p.n_max):.4g} m"
+            )
+    nr = len(profiles)
+    n_pts = int(np.ceil(length_m / dx_m)) + 2
+    n_fft = 1 << int(np.ceil(np.log2(n_pts)))
+    dn = 1.0 / (n_fft * dx_m)
+    x = x_start_m + dx_m * np.arange(n_pts)
+    for name, a in (("out_r", out_r), ("out_dr", out_dr)):
+        if a is not None and (a.ndim != 3 or a.shape[:2] != (nr, 2) or a.shape[2] < n_pts):
+            raise InputError(f"{name} must have shape ({nr}, 2, >= {n_pts}), got {a.shape}")
+    r = (np.empty((nr, 2, n_pts)) if out_r is None else out_r)[:, :, :n_pts]
+    dr = (np.empty((nr, 2, n_pts)) if out_dr is None else out_dr)[:, :, :n_pts]
+    bands: dict[tuple[float, float], list[int]] = {}
+    amps, thetas = [None] * nr, [None] * nr
+    waves: dict[tuple[float, float], tuple] = {}
+    amp_of: dict[tuple, np.ndarray] = {}
+    for i, p in enumerate(profiles):
+        band = (p.n_min, p.n_max)
+        if band not in waves:
+            k = np.arange(int(np.ceil(p.n_min / dn)), int(np.floor(p.n_max / dn)) + 1)
+            waves[band] = (k, k * dn)
+        k, n = waves[band]
+        key = (band, p.phi_n0)  # roads of one roughness share their amplitudes
+        if key not in amp_of:
+            amp_of[key] = np.sqrt(2.0 * p.psd(n) * dn) if p.phi_n0 > 0 else np.zeros(n.size)
+        amps[i] = amp_of[key]
+        thetas[i] = rngs[i].uniform(0.0, 2.0 * np.pi, (2, n.size))
+        if p.phi_n0 > 0 and n.size:
+            bands.setdefault(band, []).append(i)
+        else:
+            r[i] = 0.0
+            dr[i] = 0.0
+    for band, rows in bands.items():
+        k, n = waves[band]
+        shift = 2 * np.pi * n * x_start_m
+        spec = None  # reused block to block: only the band's columns are ever written
+        for j in range(0, len(rows), _FFT_BLOCK):
+            block = rows[j : j + _FFT_BLOCK]
+            spec = _fill(profiles, block, k, n, shift, amps, thetas, n_fft, r, dr, spec)
+    for i, p in enumerate(profiles):
+        for b in p.bumps:
+            rb, db = b.elevation(x)
+            r[i] += rb
+            dr[i] += db
+    band0 = (profiles[0].n_min, profiles[0].n_max)
+    harmonics = (waves[band0][1], amps, thetas) if keep else None
+    return x, r, dr, harmonics
+
+
+def _fill(profiles, rows, k, n, shift, amps, thetas, n_fft, r, dr, spec):
+    """Tracks of the roads ``rows`` (one band) into ``r``, ``dr`` by one inverse FFT.
+
+    x_j = sum_k a_k cos(2 pi k j / N + phase_k) is irfft of X_k = (N / 2) a_k e^(i phase_k);
+    a road draws a second profile only when it is mixed in (coherence < 1). ``spec``: a
+    zeroed spectrum buffer from the previous block (or None); returned for the next.
+    """
+    second = [i for i in rows if profiles[i].coherence != 1.0]
+    n_own = len(rows) + len(second)  # elevation rows: every road's first draw, then seconds
+    if spec is None or spec.shape[0] < 2 * n_own:
+        spec = np.zeros((2 * min(len(rows), _FFT_BLOCK) * 2, n_fft // 2 + 1), complex)
+    amp = np.array([amps[i] for i in rows + second])
+    theta = np.array([thetas[i][0] for i in rows] + [thetas[i][1] for i in second])
+    ph = amp * np.exp(1j * (theta + shift)) * (n_fft / 2)
+    cols = slice(int(k[0]), int(k[-1]) + 1)  # k is a run of whole numbers
+    spec[:n_own, cols] = ph
+    spec[n_own : 2 * n_own, cols] = ph * (2j * np.pi * n)
+    z = sp_fft.irfft(spec[: 2 * n_own], n=n_fft, axis=-1, workers=-1)
+    n_pts = r.shape[-1]
+    own, d_own = z[:n_own, :n_pts], z[n_own : 2 * n_own, :n_pts]
+    first = rows if rows == list(range(rows[0], rows[0] + len(rows))) else None
+    at = slice(first[0], first[-1] + 1) if first is not None else rows
+    r[at, 0], dr[at, 0] = own[: len(rows)], d_own[: len(rows)]
+    # c = 1, s2 = 0 (a single draw): c x + s2 x is x, bit for bit
+    r[at, 1], dr[at, 1] = own[: len(rows)], d_own[: len(rows)]
+    for m, i in enumerate(second):
+        c = profiles[i].coherence
+        s2 = np.sqrt(max(0.0, 1.0 - c * c))
+        o = rows.index(i)
+        r[i, 1] = c * own[o] + s2 * own[len(rows) + m]
+        dr[i, 1] = c * d_own[o] + s2 * d_own[len(rows) + m]
+    return spec
 
 
 @dataclass(frozen=True, eq=False)

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import InputError, LiftOffWarning, TimeStepWarning
 from ..fatigue.cycles import CycleOptions
-from ..road import RoadProfile
+from ..road import RoadProfile, realise_batch
 from ..validation import (
     check_memory,
     finite,
@@ -335,11 +335,41 @@ def _check_kinds(bridge, vehs: list, rds: list) -> None:
             raise InputError(f"road must be a physics.RoadProfile, got {type(r).__name__}")
 
 
+def _key(x) -> tuple:
+    """``(type, x)``, a key of equal values (1, 1.0 and True stay apart); an unhashable
+    value is keyed by its id."""
+    try:
+        hash(x)
+    except TypeError:
+        return (type(x), id(x))
+    return (type(x), x)
+
+
+def _distinct(values: list) -> list:
+    """The distinct entries of ``values``, in the order they first appear."""
+    out: dict[tuple, object] = {}
+    for v in values:
+        out.setdefault(_key(v), v)
+    return list(out.values())
+
+
+def _finite_list(name: str, values: list) -> list[float]:
+    """``[finite(name, v) for v in values]``, checking each distinct value once."""
+    out: dict[tuple, float] = {}
+    res = []
+    for v in values:
+        key = _key(v)
+        if key not in out:
+            out[key] = finite(name, v)
+        res.append(out[key])
+    return res
+
+
 def _rngs(rng, rds: list, n: int) -> list:
     if isinstance(rng, np.random.Generator):
         return rng.spawn(n)
-    if rng is None:
-        return [np.random.default_rng(r.seed) for r in rds]
+    if rng is None:  # default_rng(seed) is Generator(PCG64(seed)), without its dispatch
+        return [np.random.Generator(np.random.PCG64(r.seed)) for r in rds]
     if not isinstance(rng, (list, tuple)):
         raise InputError(
             f"rng must be a numpy Generator, a list of them or None, got {type(rng).__name__} "
@@ -355,8 +385,54 @@ def _rngs(rng, rds: list, n: int) -> list:
 def _check_geometry(bridge, vehs, lats, sp, dts, opts) -> np.ndarray:
     """Wheels on the deck, a step shorter than an element, a static stress to compare with.
 
-    Returns the number of RK4 steps of each crossing.
+    Returns the number of RK4 steps of each crossing. The checks run on whole arrays;
+    if any crossing fails one, :func:`_check_each` finds and names the first.
     """
+    half = getattr(bridge, "width_m", None)
+    le = float(bridge.spec.element_length_m)
+    n = len(vehs)
+    uniq: dict[int, VehicleModel] = {}
+    for v in vehs:
+        uniq.setdefault(id(v), v)
+    of = {key: j for j, key in enumerate(uniq)}
+    which = np.array([of[id(v)] for v in vehs], np.int64)
+    length = np.array([v.length_m for v in uniq.values()])[which]
+    has_dof = np.array([bool(v.n_dof) for v in uniq.values()])[which]
+    lat = np.asarray(lats, float)
+    ok = np.ones(n, bool)
+    if half is not None:
+        lo = np.array([np.min(np.asarray(v.wheel_y_m, float)) for v in uniq.values()])[which]
+        hi = np.array([np.max(np.asarray(v.wheel_y_m, float)) for v in uniq.values()])[which]
+        ok &= (np.abs(lat + lo) <= half / 2 + 1e-9) & (np.abs(lat + hi) <= half / 2 + 1e-9)
+    ok &= ~has_dof | (sp <= MAX_VEHICLE_SPEED_MPS)
+    ok &= sp * dts <= le
+    dur = (opts.approach_m + bridge.span_m + length) / sp + opts.tail_s
+    n_steps = np.minimum(np.ceil(dur / dts - 1e-9), 2.0**62).astype(np.int64)
+    ok &= n_steps <= MAX_STEPS
+    if not ok.all():
+        return _check_each(bridge, vehs, lats, sp, dts, opts)
+    seen: set = set()
+    for i, v in enumerate(vehs):
+        key = (id(v), round(float(lats[i]), 9))
+        if key not in seen:
+            seen.add(key)
+            _check_static(bridge, v, float(lats[i]))
+    return n_steps
+
+
+def _check_static(bridge, v: VehicleModel, lat: float) -> None:
+    st = static_stress_history(bridge, v, lat)[1].max(axis=0)
+    if st[0] <= 1e-6:
+        name = bridge.modal.details[0].name
+        raise InputError(
+            f"{v.name} at lateral position {lat:g} m gives no static tension at "
+            f"detail {name!r} (static peak {st[0]:.3g} MPa): S_re and DAF would be "
+            "meaningless; check the span, the detail and the lane"
+        )
+
+
+def _check_each(bridge, vehs, lats, sp, dts, opts) -> np.ndarray:
+    """:func:`_check_geometry` a crossing at a time: raises for the first bad one."""
     half = getattr(bridge, "width_m", None)
     le = float(bridge.spec.element_length_m)
     n_steps = np.empty(len(vehs), np.int64)
@@ -393,14 +469,7 @@ def _check_geometry(bridge, vehs, lats, sp, dts, opts) -> np.ndarray:
         key = (id(v), round(float(lats[i]), 9))
         if key not in seen:
             seen.add(key)
-            st = static_stress_history(bridge, v, float(lats[i]))[1].max(axis=0)
-            if st[0] <= 1e-6:
-                name = bridge.modal.details[0].name
-                raise InputError(
-                    f"{v.name} at lateral position {lats[i]:g} m gives no static tension at "
-                    f"detail {name!r} (static peak {st[0]:.3g} MPa): S_re and DAF would be "
-                    "meaningless; check the span, the detail and the lane"
-                )
+            _check_static(bridge, v, float(lats[i]))
     return n_steps
 
 
@@ -438,17 +507,16 @@ def prepare_batch(
     n = sp.size
     if n == 0:
         raise InputError("speed must hold at least one speed, got an empty array")
-    for s in sp:
-        positive("speed", s, "m/s")
+    if not np.all(np.isfinite(sp) & (sp > 0)):
+        for s in sp:
+            positive("speed", s, "m/s")
     vehs = _as_list(vehicles, n, "vehicles")
     rds = _as_list(roads, n, "roads")
     _check_kinds(bridge, vehs, rds)
     lanes = _as_list(lane, n, "lane")
-    offs = [
-        finite("lateral_offset_m", o) for o in _as_list(lateral_offset_m, n, "lateral_offset_m")
-    ]
+    offs = _finite_list("lateral_offset_m", _as_list(lateral_offset_m, n, "lateral_offset_m"))
     centres = bridge.lane_centres_m()
-    for ln in lanes:
+    for ln in _distinct(lanes):  # the first bad lane is named, as one by one
         index("lane", ln, len(centres))
     rngs = _rngs(rng, rds, n)
     # each crossing gets its own step (from its own vehicle when automatic), so a crossing
@@ -581,12 +649,13 @@ def run_group(
     )
     if _KERNEL_ABORT[0]:  # the outputs are incomplete: never hand them on
         raise KeyboardInterrupt("physics kernel interrupted")
-    statics = np.array(
-        [
-            static_stress_history(bridge, prep.vehicles[i], float(lat[k]))[1].max(axis=0)
-            for k, i in enumerate(idx)
-        ]
-    )
+    peaks: dict[tuple[int, float], np.ndarray] = {}  # one per vehicle and lateral position
+    statics = np.empty((nb, nd))
+    for k, i in enumerate(idx):
+        v, y = prep.vehicles[i], float(lat[k])
+        if (id(v), y) not in peaks:
+            peaks[id(v), y] = static_stress_history(bridge, v, y)[1].max(axis=0)
+        statics[k] = peaks[id(v), y]
     return GroupResult(idx, dt, n_steps, rec, x0, lat, out_s, out_f, out_q, out_min, statics)
 
 
@@ -610,24 +679,30 @@ def _wheel_line_blocks(
 
     nw = prep.vehicles[idx[0]].n_wheels
     line_of = np.empty((len(idx), nw), np.int64)
-    wheel_lines: list[list[float]] = []
+    # crossings of one vehicle at one lateral position share their lines: found once
+    lines: dict[tuple[int, float], tuple[np.ndarray, list[float], list[int]]] = {}
     for k, i in enumerate(idx):
         v = prep.vehicles[i]
-        ys: list[float] = []
-        for w in range(nw):
-            y = round(float(lat[k] + v.wheel_y_m[w]), 12)
-            if y not in ys:
-                ys.append(y)
-            line_of[k, w] = ys.index(y)
-            if y not in prep.line_cache:
-                prep.line_cache[y] = element_blocks(bridge.wheel_line(y))
-        wheel_lines.append(ys)
-    n_lines = max(len(ys) for ys in wheel_lines)
+        key = (id(v), float(lat[k]))
+        if key not in lines:
+            row = np.empty(nw, np.int64)
+            ys: list[float] = []
+            for w in range(nw):
+                y = round(float(lat[k] + v.wheel_y_m[w]), 12)
+                if y not in ys:
+                    ys.append(y)
+                row[w] = ys.index(y)
+                if y not in prep.line_cache:
+                    prep.line_cache[y] = element_blocks(bridge.wheel_line(y))
+            lines[key] = (row, ys, [])
+        line_of[k] = lines[key][0]
+        lines[key][2].append(k)
+    n_lines = max(len(ys) for _, ys, _ in lines.values())
     mm = bridge.modal
     blocks = np.zeros((len(idx), n_lines, bridge.spec.n_elements, 6, mm.n_modes + len(mm.details)))
-    for k, ys in enumerate(wheel_lines):
-        for j, y in enumerate(ys):
-            blocks[k, j] = prep.line_cache[y]
+    for _, ys, ks in lines.values():
+        at = slice(None) if len(ks) == len(idx) else ks
+        blocks[at, : len(ys)] = np.stack([prep.line_cache[y] for y in ys])
     return line_of, blocks
 
 
@@ -682,31 +757,62 @@ def _road_block(
     drg = np.empty((nb, 2, n_grid))
     gx0 = np.empty(nb)
     y0 = np.zeros((nb, 2 * nm + 2 * nv))
-    for k, i in enumerate(idx):
-        v = prep.vehicles[i]
+    by_margin: dict[float, list[int]] = {}
+    for k, mg in enumerate(margins):
+        by_margin.setdefault(mg, []).append(k)
+    for mg, ks in by_margin.items():
         # The road extent depends only on the approach, the span and (for very long
         # vehicles) the vehicle, never on the speed or the batch: one seed, one road.
-        real = prep.roads[i].realise(
-            -opts.approach_m - margins[k],
-            opts.approach_m + span + 2 * margins[k],
+        whole = len(ks) == nb
+        x, r, dr = realise_batch(
+            [prep.roads[idx[k]] for k in ks],
+            [prep.rngs[idx[k]] for k in ks],
+            -opts.approach_m - mg,
+            opts.approach_m + span + 2 * mg,
             dx_m=opts.road_dx_m,
-            rng=prep.rngs[i],
+            out_r=rg if whole else None,
+            out_dr=drg if whole else None,
         )
-        m_k = real.x_m.size
-        rg[k, :, :m_k], drg[k, :, :m_k] = real.r, real.dr
-        rg[k, :, m_k:] = real.r[:, -1:]  # beyond its own end a road stays level
-        drg[k, :, m_k:] = 0.0
-        gx0[k] = real.x_m[0]
+        m_k = x.size
+        if not whole:
+            rg[ks, :, :m_k], drg[ks, :, :m_k] = r, dr
+        rg[ks, :, m_k:] = r[:, :, -1:]  # beyond its own end a road stays level
+        drg[ks, :, m_k:] = 0.0
+        gx0[ks] = x[0]
         if nv:
-            # the road under each wheel at the start (np.interp point by point, one call a track)
-            xs = x0[k] - v.wheel_x_m
-            r_start = np.empty(v.n_wheels)
-            for trk in (0, 1):
-                on = v.wheel_track == trk
-                if on.any():
-                    r_start[on] = np.interp(xs[on], real.x_m, real.r[trk])
-            y0[k, 2 * nm : 2 * nm + nv] = v.equilibrium_on(r_start)
+            y0[ks, 2 * nm : 2 * nm + nv] = _start_equilibria(
+                prep, [idx[k] for k in ks], x, r, x0[ks]
+            )
     return rg, drg, gx0, y0
+
+
+def _start_equilibria(
+    prep: PreparedBatch, idx: list[int], x: np.ndarray, r: np.ndarray, x0: np.ndarray
+) -> np.ndarray:
+    """Vehicle DOFs (len(idx), n_dof) at rest on each road ``r`` (len(idx), 2, len(x)) at ``x0``.
+
+    The road under each wheel comes from np.interp point by point (one call a track), the
+    right-hand side and the solve are those of ``VehicleModel.equilibrium_on``, a crossing
+    at a time; the rigid-ground stiffness is formed once per vehicle and the solves run as
+    one stacked call (LAPACK gesv on each, the same numbers as one by one).
+    """
+    v0 = prep.vehicles[idx[0]]
+    rhs = np.empty((len(idx), v0.n_dof))
+    stiff = np.empty((len(idx), v0.n_dof, v0.n_dof))
+    per_vehicle: dict[int, tuple] = {}
+    for k, i in enumerate(idx):
+        v = prep.vehicles[i]
+        if id(v) not in per_vehicle:
+            masks = [(trk, v.wheel_track == trk) for trk in (0, 1)]
+            per_vehicle[id(v)] = (v.rigid_ground_stiffness(), [(t, m) for t, m in masks if m.any()])
+        k_rg, tracks = per_vehicle[id(v)]
+        xs = x0[k] - v.wheel_x_m
+        r_start = np.empty(v.n_wheels)
+        for trk, on in tracks:
+            r_start[on] = np.interp(xs[on], x, r[k, trk])
+        rhs[k] = v.wheel_map.T @ (v.tyre_stiffness * r_start)
+        stiff[k] = k_rg
+    return np.linalg.solve(stiff, rhs[:, :, None])[:, :, 0]
 
 
 @dataclass(frozen=True)

@@ -277,3 +277,35 @@ def test_summary_max_range_is_the_largest_rainflow_range(paper_bridge, hs20):
     c = physics.simulate(paper_bridge, hs20, road, 18.0)
     r, _ = c.cycles()
     assert_allclose(df.max_range_mpa[0], r.max(), rtol=1e-12)
+
+
+def test_a_crossing_gives_the_same_numbers_alone_and_anywhere_in_a_mixed_batch(paper_bridge, hs20):
+    # one seed, one road, one result: the batched set-up (roads drawn together, shared
+    # wheel lines, stacked equilibria) must not let crossings see each other or their order
+    two = physics.TwoAxleTruck()
+    bump = (physics.Bump(x_m=8.0, height_m=0.015, length_m=0.6),)
+    roads = [
+        physics.RoadProfile.from_class("good", seed=11),
+        physics.RoadProfile.from_class("average", coherence=0.5, seed=12),
+        physics.RoadProfile.flat(),
+        physics.RoadProfile.from_class("good", bumps=bump, seed=14),
+        physics.RoadProfile.from_class("very good", coherence=0.0, seed=15),
+    ]
+    vehs = [hs20, two, hs20, two, hs20]
+    speeds = np.array([12.0, 17.0, 21.0, 26.0, 29.0])
+    lanes, offs = [0, 1, 1, 0, 1], [0.0, 0.3, -0.2, 0.0, 0.1]
+    batch = physics.simulate_batch(
+        paper_bridge, vehs, roads, speeds, lane=lanes, lateral_offset_m=offs
+    )
+    rev = physics.simulate_batch(
+        paper_bridge, vehs[::-1], roads[::-1], speeds[::-1], lane=lanes[::-1],
+        lateral_offset_m=offs[::-1],
+    )  # fmt: skip
+    for i in range(len(roads)):
+        one = physics.simulate(
+            paper_bridge, vehs[i], roads[i], speeds[i], lane=lanes[i], lateral_offset_m=offs[i]
+        )
+        for c in (batch[i], rev[-1 - i]):
+            np.testing.assert_array_equal(c.stress, one.stress)
+            np.testing.assert_array_equal(c.tyre_force, one.tyre_force)
+            assert c.min_tyre_force_n == one.min_tyre_force_n

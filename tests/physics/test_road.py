@@ -116,3 +116,50 @@ def test_bump_shape_and_grid_matches_direct_sum():
 def test_grid_too_coarse_for_band_is_refused():
     with pytest.raises(physics.InputError, match="dx_m"):
         physics.RoadProfile(phi_n0=4e-6).realise(0, 10, dx_m=0.2)
+
+
+def _mixed_profiles():
+    bump = physics.Bump(x_m=3.0, height_m=0.02, length_m=0.5)
+    return [
+        physics.RoadProfile.from_class("good", seed=1),
+        physics.RoadProfile(phi_n0=20e-6, coherence=0.4, seed=2),
+        physics.RoadProfile.flat(),
+        physics.RoadProfile(phi_n0=4e-6, bumps=(bump,), seed=4),
+        physics.RoadProfile(phi_n0=4e-6, n_max=2.0, coherence=0.0, seed=5),
+        physics.RoadProfile.from_class("good", seed=6),
+        physics.RoadProfile(phi_n0=50e-6, coherence=0.9, seed=7),
+    ]
+
+
+def test_a_road_in_a_batch_equals_it_alone(monkeypatch):
+    # one seed, one road: each row of the batched inverse FFT is bit for bit the road drawn
+    # alone, whatever the other roads (coherence, bumps, band, flat) and its place among
+    # them, also across the FFT blocks (two roads a block here)
+    import physics.road as road_mod
+
+    monkeypatch.setattr(road_mod, "_FFT_BLOCK", 2)
+    profiles = _mixed_profiles()
+    for order in (list(range(len(profiles))), list(range(len(profiles)))[::-1]):
+        ps = [profiles[i] for i in order]
+        rngs = [np.random.default_rng(10 + i) for i in order]
+        out = np.full((len(ps), 2, 2600), 7.0)
+        x, r, dr = physics.road.realise_batch(ps, rngs, -4.0, 50.0, out_r=out, out_dr=out.copy())
+        assert np.shares_memory(r, out) and np.all(out[:, :, x.size :] == 7.0)
+        for m, i in enumerate(order):
+            one = profiles[i].realise(-4.0, 50.0, rng=np.random.default_rng(10 + i))
+            np.testing.assert_array_equal(x, one.x_m)
+            np.testing.assert_array_equal(r[m], one.r)
+            np.testing.assert_array_equal(dr[m], one.dr)
+            # and the grid is the direct sum of Eq. (3) (the FFT is exact, to round-off)
+            er, _ = one.elevation(one.x_m[::301])
+            assert_allclose(r[m][:, ::301], er, atol=1e-12)
+
+
+def test_realise_batch_refuses_mismatched_arguments():
+    ps = _mixed_profiles()[:2]
+    with pytest.raises(physics.InputError, match="2 profiles but 1 generators"):
+        physics.road.realise_batch(ps, [np.random.default_rng(0)], 0.0, 10.0)
+    with pytest.raises(physics.InputError, match="out_r must have shape"):
+        physics.road.realise_batch(
+            ps, [np.random.default_rng(0)] * 2, 0.0, 10.0, out_r=np.zeros((2, 2, 10))
+        )
