@@ -20,7 +20,9 @@ Bumps are raised-cosine humps ``h (1 - cos(2 pi s / l)) / 2`` over a length l
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -308,13 +310,15 @@ def _realise(profiles, rngs, x_start_m, length_m, dx_m, out_r, out_dr, keep=Fals
         else:
             r[i] = 0.0
             dr[i] = 0.0
+    jobs = []
     for band, rows in bands.items():
         k, n = waves[band]
         shift = 2 * np.pi * n * x_start_m
-        spec = None  # reused block to block: only the band's columns are ever written
         for j in range(0, len(rows), _FFT_BLOCK):
-            block = rows[j : j + _FFT_BLOCK]
-            spec = _fill(profiles, block, k, n, shift, amps, thetas, n_fft, r, dr, spec)
+            jobs.append(
+                (profiles, rows[j : j + _FFT_BLOCK], k, n, shift, amps, thetas, n_fft, r, dr)
+            )
+    _run_blocks(jobs)
     for i, p in enumerate(profiles):
         for b in p.bumps:
             rb, db = b.elevation(x)
@@ -325,24 +329,35 @@ def _realise(profiles, rngs, x_start_m, length_m, dx_m, out_r, out_dr, keep=Fals
     return x, r, dr, harmonics
 
 
-def _fill(profiles, rows, k, n, shift, amps, thetas, n_fft, r, dr, spec):
+def _run_blocks(jobs: list) -> None:
+    """Run the :func:`_fill` blocks; several at once on two or more cores (each block
+    writes its own roads' rows and computes them as it would alone)."""
+    threads = min(len(jobs), os.cpu_count() or 1, 4)
+    if threads <= 1:
+        for job in jobs:
+            _fill(*job, workers=-1)
+        return
+    with ThreadPoolExecutor(threads) as pool:  # numpy and pocketfft release the GIL
+        for f in [pool.submit(_fill, *job, workers=1) for job in jobs]:
+            f.result()
+
+
+def _fill(profiles, rows, k, n, shift, amps, thetas, n_fft, r, dr, *, workers: int) -> None:
     """Tracks of the roads ``rows`` (one band) into ``r``, ``dr`` by one inverse FFT.
 
     x_j = sum_k a_k cos(2 pi k j / N + phase_k) is irfft of X_k = (N / 2) a_k e^(i phase_k);
-    a road draws a second profile only when it is mixed in (coherence < 1). ``spec``: a
-    zeroed spectrum buffer from the previous block (or None); returned for the next.
+    a road draws a second profile only when it is mixed in (coherence < 1).
     """
     second = [i for i in rows if profiles[i].coherence != 1.0]
     n_own = len(rows) + len(second)  # elevation rows: every road's first draw, then seconds
-    if spec is None or spec.shape[0] < 2 * n_own:
-        spec = np.zeros((2 * min(len(rows), _FFT_BLOCK) * 2, n_fft // 2 + 1), complex)
+    spec = np.zeros((2 * n_own, n_fft // 2 + 1), complex)
     amp = np.array([amps[i] for i in rows + second])
     theta = np.array([thetas[i][0] for i in rows] + [thetas[i][1] for i in second])
     ph = amp * np.exp(1j * (theta + shift)) * (n_fft / 2)
     cols = slice(int(k[0]), int(k[-1]) + 1)  # k is a run of whole numbers
     spec[:n_own, cols] = ph
     spec[n_own : 2 * n_own, cols] = ph * (2j * np.pi * n)
-    z = sp_fft.irfft(spec[: 2 * n_own], n=n_fft, axis=-1, workers=-1)
+    z = sp_fft.irfft(spec, n=n_fft, axis=-1, workers=workers, overwrite_x=True)
     n_pts = r.shape[-1]
     own, d_own = z[:n_own, :n_pts], z[n_own : 2 * n_own, :n_pts]
     first = rows if rows == list(range(rows[0], rows[0] + len(rows))) else None
@@ -356,7 +371,6 @@ def _fill(profiles, rows, k, n, shift, amps, thetas, n_fft, r, dr, spec):
         o = rows.index(i)
         r[i, 1] = c * own[o] + s2 * own[len(rows) + m]
         dr[i, 1] = c * d_own[o] + s2 * d_own[len(rows) + m]
-    return spec
 
 
 @dataclass(frozen=True, eq=False)
