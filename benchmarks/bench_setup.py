@@ -12,7 +12,8 @@ With ``--base REV`` the ``physics`` package of git revision REV (e.g. ``main``) 
 loaded beside the working tree's as ``physics_base`` and the two run alternately on
 the same inputs, both with the working tree's kernel (so only the Python around it
 differs); medians and the ratio come from that one run, and the S_re of both are
-compared. The breakdown times the solver's set-up functions one by one (those present).
+compared. The breakdown then times the solver's set-up functions one by one (those each
+package has; nested ones are inside their callers' times), again alternating.
 """
 
 from __future__ import annotations
@@ -136,11 +137,11 @@ def main() -> None:
                 w, kern, _ = s.run()
                 wall[k].append(w)
                 rest[k].append(w - kern)
-        new = sides["new"]
-        new.wrap_steps()
-        new.steps.clear()
+        for s in sides.values():
+            s.wrap_steps()
         for _ in range(args.repeats):
-            new.run()
+            for s in sides.values():
+                s.run()
     out: dict[str, object] = {"batch_size": args.batch, "repeats": args.repeats}
     for k in sides:
         out[f"{k}_wall_ms"] = 1e3 * float(np.median(wall[k]))
@@ -151,9 +152,10 @@ def main() -> None:
             np.median(np.array(rest["base"]) / np.array(rest["new"]))
         )
         out["s_re_bitwise_equal_to_base"] = bool(np.array_equal(s_re["new"], s_re["base"]))
-    for k, v in new.steps.items():
-        per_run = np.array(v).reshape(args.repeats, -1).sum(axis=1)
-        out[f"new_step_{k}_ms"] = 1e3 * float(np.median(per_run))
+    for side, s in sides.items():
+        for k, v in s.steps.items():
+            per_run = np.array(v).reshape(args.repeats, -1).sum(axis=1)
+            out[f"{side}_step_{k}_ms"] = 1e3 * float(np.median(per_run))
     out["load_average_1_5_15_min"] = " ".join(f"{x:.2f}" for x in os.getloadavg())
     if args.json:
         print(json.dumps(out, indent=2))

@@ -368,8 +368,8 @@ def _finite_list(name: str, values: list) -> list[float]:
 def _rngs(rng, rds: list, n: int) -> list:
     if isinstance(rng, np.random.Generator):
         return rng.spawn(n)
-    if rng is None:  # default_rng(seed) is Generator(PCG64(seed)), without its dispatch
-        return [np.random.Generator(np.random.PCG64(r.seed)) for r in rds]
+    if rng is None:
+        return [np.random.default_rng(r.seed) for r in rds]
     if not isinstance(rng, (list, tuple)):
         raise InputError(
             f"rng must be a numpy Generator, a list of them or None, got {type(rng).__name__} "
