@@ -97,7 +97,6 @@ def simulate_summaries(
     for idx in it:
         g = run_group(bridge, prep, idx, keep_modal=False, keep_forces=False)
         lengths = g.lengths()
-        live = np.arange(g.stress.shape[1])[None, :] < lengths[:, None]  # beyond: padding
         for d, name in enumerate(names):
             sfx = "" if d == 0 else f":{name}"
             hist = np.ascontiguousarray(g.stress[:, :, d])
@@ -109,7 +108,7 @@ def simulate_summaries(
                 float(cyc.cutoff_fraction),
                 half_w,
             )
-            peak = np.where(live, hist, -np.inf).max(axis=1)
+            peak = np.array([hist[k, : lengths[k]].max() for k in range(len(idx))])
             cols["s_re_mpa" + sfx][idx] = s_re
             cols["n_cycles" + sfx][idx] = n_c
             cols["peak_stress_mpa" + sfx][idx] = peak
@@ -119,7 +118,9 @@ def simulate_summaries(
                 st > 1e-6, peak / np.where(st > 1e-6, st, 1.0), np.nan
             )
             # the largest rainflow range is the history's max - min
-            cols["max_range_mpa" + sfx][idx] = peak - np.where(live, hist, np.inf).min(axis=1)
+            cols["max_range_mpa" + sfx][idx] = peak - np.array(
+                [hist[k, : lengths[k]].min() for k in range(len(idx))]
+            )
         min_force[idx] = g.min_force
         lat_all[idx] = g.lateral_y
     return pd.DataFrame(

@@ -68,23 +68,48 @@ def _one(x, n, m, cut, half_w):
     return s_num, s_cnt
 
 
+@njit(cache=True, nogil=True)
+def _row(stress, lengths, b, m, cutoff_mpa, cutoff_fraction, half_weight):
+    """(S_re, N_c) of the history ``stress[b, :lengths[b]]``; (0, 0) without cycles."""
+    n = lengths[b]
+    if n < 2:
+        return 0.0, 0.0
+    x = stress[b, :n]
+    cut = max(cutoff_mpa, cutoff_fraction * (x.max() - x.min()))
+    num, cnt = _one(x, n, m, cut, half_weight)
+    if cnt > 0.0:
+        return (num / cnt) ** (1.0 / m), cnt
+    return 0.0, 0.0
+
+
 @njit(parallel=True, cache=True, nogil=True)
+def _rows_parallel(stress, lengths, m, cutoff_mpa, cutoff_fraction, half_weight, s_re, n_c):
+    for b in prange(stress.shape[0]):
+        s_re[b], n_c[b] = _row(stress, lengths, b, m, cutoff_mpa, cutoff_fraction, half_weight)
+
+
+@njit(cache=True, nogil=True)
+def _rows_serial(stress, lengths, m, cutoff_mpa, cutoff_fraction, half_weight, s_re, n_c):
+    for b in range(stress.shape[0]):
+        s_re[b], n_c[b] = _row(stress, lengths, b, m, cutoff_mpa, cutoff_fraction, half_weight)
+
+
+#: Samples (sum of the lengths) from which the histories are counted on numba's threads.
+#: Counting runs at ~1.5 ns a sample here (256 default crossings, 1.2e6 samples: 1.8 ms on
+#: one thread), while starting a parallel region measured 8–16 ms on this shared 2-core
+#: machine (omp layer, other processes running): below ~2e7 samples one thread is faster.
+PARALLEL_MIN_SAMPLES = 20_000_000
+
+
 def batch_sre(stress, lengths, m, cutoff_mpa, cutoff_fraction, half_weight):
     """(S_re, N_c) of each history ``stress[b, :lengths[b]]`` (B, T) -> two arrays (B,).
 
-    ``half_weight`` is the count of a residual half cycle (0.5 ASTM, 1.0, or 0.0).
+    ``half_weight`` is the count of a residual half cycle (0.5 ASTM, 1.0, or 0.0). Each
+    history is counted alone, so one thread or several give the same numbers.
     """
     nb = stress.shape[0]
     s_re = np.zeros(nb)
     n_c = np.zeros(nb)
-    for b in prange(nb):
-        n = lengths[b]
-        x = stress[b, :n]
-        if n < 2:
-            continue
-        cut = max(cutoff_mpa, cutoff_fraction * (x.max() - x.min()))
-        num, cnt = _one(x, n, m, cut, half_weight)
-        if cnt > 0.0:
-            s_re[b] = (num / cnt) ** (1.0 / m)
-            n_c[b] = cnt
+    rows = _rows_parallel if int(np.sum(lengths)) >= PARALLEL_MIN_SAMPLES else _rows_serial
+    rows(stress, lengths, m, cutoff_mpa, cutoff_fraction, half_weight, s_re, n_c)
     return s_re, n_c

@@ -253,9 +253,14 @@ def test_summaries_equal_full_crossings_and_compiled_rainflow_equals_library(pap
         assert_allclose(df.min_tyre_force_kn * 1e3, [c.tyre_force.min() for c in full], rtol=1e-12)
 
 
-def test_compiled_rainflow_equals_library_on_random_histories():
+@pytest.mark.parametrize("threads", ["one", "parallel"])
+def test_compiled_rainflow_equals_library_on_random_histories(threads, monkeypatch):
+    from physics.fatigue import _rainflow
     from physics.fatigue._rainflow import batch_sre
     from physics.fatigue.cycles import equivalent_stress_range, rainflow_cycles
+
+    # small batches run on one thread; the parallel driver must count the same
+    monkeypatch.setattr(_rainflow, "PARALLEL_MIN_SAMPLES", 0 if threads == "parallel" else 10**12)
 
     rng = np.random.default_rng(1)
     x = np.cumsum(rng.normal(size=(40, 2000)), axis=1)
