@@ -20,6 +20,7 @@ Bumps are raised-cosine humps ``h (1 - cos(2 pi s / l)) / 2`` over a length l
 
 from __future__ import annotations
 
+import contextlib
 import os
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -247,7 +248,8 @@ def realise_batch(
 
     Parameters
     ----------
-    profiles, rngs : one profile and one generator per road (n,).
+    profiles, rngs : one profile and one generator per road (n,); a ``None`` generator is
+        ``default_rng(profile.seed)``, made when that road is drawn.
     x_start_m, length_m, dx_m : the grid, m (see :meth:`RoadProfile.realise`).
     out_r, out_dr : optional arrays (n, 2, >= n_points) to fill (columns beyond the
         grid are left as they are), e.g. a solver's own arrays, so nothing is copied twice.
@@ -264,8 +266,9 @@ def realise_batch(
 
 
 #: Roads whose spectra go through one inverse-FFT call (bounds the temporary arrays:
-#: 64 roads of 2 tracks and 8192 points are ~17 MB of spectra and ~17 MB of profiles).
-_FFT_BLOCK = 64
+#: 32 roads of 2 tracks and 8192 points are ~8 MB of spectra and ~8 MB of profiles; 32
+#: measured a little faster than 64 for 256 roads on 2 threads).
+_FFT_BLOCK = 32
 
 
 def _realise(profiles, rngs, x_start_m, length_m, dx_m, out_r, out_dr, keep=False):
@@ -290,35 +293,48 @@ def _realise(profiles, rngs, x_start_m, length_m, dx_m, out_r, out_dr, keep=Fals
             raise InputError(f"{name} must have shape ({nr}, 2, >= {n_pts}), got {a.shape}")
     r = (np.empty((nr, 2, n_pts)) if out_r is None else out_r)[:, :, :n_pts]
     dr = (np.empty((nr, 2, n_pts)) if out_dr is None else out_dr)[:, :, :n_pts]
-    bands: dict[tuple[float, float], list[int]] = {}
     amps, thetas = [None] * nr, [None] * nr
     waves: dict[tuple[float, float], tuple] = {}
     amp_of: dict[tuple, np.ndarray] = {}
-    for i, p in enumerate(profiles):
-        band = (p.n_min, p.n_max)
-        if band not in waves:
-            k = np.arange(int(np.ceil(p.n_min / dn)), int(np.floor(p.n_max / dn)) + 1)
-            waves[band] = (k, k * dn)
-        k, n = waves[band]
-        key = (band, p.phi_n0)  # roads of one roughness share their amplitudes
-        if key not in amp_of:
-            amp_of[key] = np.sqrt(2.0 * p.psd(n) * dn) if p.phi_n0 > 0 else np.zeros(n.size)
-        amps[i] = amp_of[key]
-        thetas[i] = rngs[i].uniform(0.0, 2.0 * np.pi, (2, n.size))
-        if p.phi_n0 > 0 and n.size:
-            bands.setdefault(band, []).append(i)
-        else:
-            r[i] = 0.0
-            dr[i] = 0.0
-    jobs = []
-    for band, rows in bands.items():
-        k, n = waves[band]
-        shift = 2 * np.pi * n * x_start_m
-        for j in range(0, len(rows), _FFT_BLOCK):
-            jobs.append(
-                (profiles, rows[j : j + _FFT_BLOCK], k, n, shift, amps, thetas, n_fft, r, dr)
-            )
-    _run_blocks(jobs)
+    pending: dict[tuple[float, float], list[int]] = {}
+    # up to 4 threads when there are several blocks: numpy and pocketfft release the GIL, so
+    # the blocks run at once, and beside the drawing of the next roads' phases
+    threads = min(-(-nr // _FFT_BLOCK), os.cpu_count() or 1, 4)
+    with ThreadPoolExecutor(threads) if threads > 1 else contextlib.nullcontext() as pool:
+        futures = []
+
+        def submit(band) -> None:
+            k, n = waves[band]
+            job = (profiles, pending.pop(band), k, n, 2 * np.pi * n * x_start_m)
+            job += (amps, thetas, n_fft, r, dr)
+            if pool is None:
+                _fill(*job, workers=-1)
+            else:  # each block writes its own roads' rows, computed as they would be alone
+                futures.append(pool.submit(_fill, *job, workers=1))
+
+        for i, p in enumerate(profiles):
+            band = (p.n_min, p.n_max)
+            if band not in waves:
+                k = np.arange(int(np.ceil(p.n_min / dn)), int(np.floor(p.n_max / dn)) + 1)
+                waves[band] = (k, k * dn)
+            k, n = waves[band]
+            key = (band, p.phi_n0)  # roads of one roughness share their amplitudes
+            if key not in amp_of:
+                amp_of[key] = np.sqrt(2.0 * p.psd(n) * dn) if p.phi_n0 > 0 else np.zeros(n.size)
+            amps[i] = amp_of[key]
+            rng = rngs[i] if rngs[i] is not None else np.random.default_rng(p.seed)
+            thetas[i] = rng.uniform(0.0, 2.0 * np.pi, (2, n.size))
+            if p.phi_n0 > 0 and n.size:
+                pending.setdefault(band, []).append(i)
+                if len(pending[band]) == _FFT_BLOCK:
+                    submit(band)
+            else:
+                r[i] = 0.0
+                dr[i] = 0.0
+        for band in list(pending):
+            submit(band)
+        for f in futures:
+            f.result()
     for i, p in enumerate(profiles):
         for b in p.bumps:
             rb, db = b.elevation(x)
@@ -327,19 +343,6 @@ def _realise(profiles, rngs, x_start_m, length_m, dx_m, out_r, out_dr, keep=Fals
     band0 = (profiles[0].n_min, profiles[0].n_max)
     harmonics = (waves[band0][1], amps, thetas) if keep else None
     return x, r, dr, harmonics
-
-
-def _run_blocks(jobs: list) -> None:
-    """Run the :func:`_fill` blocks; several at once on two or more cores (each block
-    writes its own roads' rows and computes them as it would alone)."""
-    threads = min(len(jobs), os.cpu_count() or 1, 4)
-    if threads <= 1:
-        for job in jobs:
-            _fill(*job, workers=-1)
-        return
-    with ThreadPoolExecutor(threads) as pool:  # numpy and pocketfft release the GIL
-        for f in [pool.submit(_fill, *job, workers=1) for job in jobs]:
-            f.result()
 
 
 def _fill(profiles, rows, k, n, shift, amps, thetas, n_fft, r, dr, *, workers: int) -> None:

@@ -285,6 +285,8 @@ class PreparedBatch:
     """Validated, per-crossing inputs of a batch (from :func:`prepare_batch`).
 
     ``line_cache`` maps a wheel line's y (m) to its element blocks, shared by the groups.
+    ``rngs[i]`` is the generator of road i's phases; ``None`` stands for
+    ``default_rng(roads[i].seed)``, made when the road is drawn.
     """
 
     n: int
@@ -368,8 +370,8 @@ def _finite_list(name: str, values: list) -> list[float]:
 def _rngs(rng, rds: list, n: int) -> list:
     if isinstance(rng, np.random.Generator):
         return rng.spawn(n)
-    if rng is None:
-        return [np.random.default_rng(r.seed) for r in rds]
+    if rng is None:  # default_rng(road.seed), made as the road is drawn (realise_batch)
+        return [None] * n
     if not isinstance(rng, (list, tuple)):
         raise InputError(
             f"rng must be a numpy Generator, a list of them or None, got {type(rng).__name__} "
