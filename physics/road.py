@@ -11,6 +11,8 @@ class's representative value is its geometric centre (half its upper bound).
 Harmonics lie on a uniform wave-number grid over the band (default 0.01–3
 cycle/m) whose spacing is fine enough that the profile does not repeat over
 the bridge and its approach; the sum is evaluated by inverse FFT on a grid.
+:func:`realise_batch` draws many roads on one grid with one inverse FFT per block of
+roads (blocks on threads), the same numbers as drawing them one by one.
 Two wheel tracks are identical (coherence 1) or mixed with an independent
 profile of the same PSD: ``r_R = c r_L + sqrt(1 - c^2) r_indep``.
 
