@@ -801,19 +801,21 @@ def _start_equilibria(
     v0 = prep.vehicles[idx[0]]
     rhs = np.empty((len(idx), v0.n_dof))
     stiff = np.empty((len(idx), v0.n_dof, v0.n_dof))
-    per_vehicle: dict[int, tuple] = {}
+    per_vehicle: dict[int, np.ndarray] = {}
+    wheels: dict[tuple[int, float], list] = {}  # the wheels' start points, by track
     for k, i in enumerate(idx):
         v = prep.vehicles[i]
         if id(v) not in per_vehicle:
-            masks = [(trk, v.wheel_track == trk) for trk in (0, 1)]
-            per_vehicle[id(v)] = (v.rigid_ground_stiffness(), [(t, m) for t, m in masks if m.any()])
-        k_rg, tracks = per_vehicle[id(v)]
-        xs = x0[k] - v.wheel_x_m
+            per_vehicle[id(v)] = v.rigid_ground_stiffness()
+        key = (id(v), float(x0[k]))
+        if key not in wheels:
+            xs = x0[k] - v.wheel_x_m
+            wheels[key] = [(t, on, xs[on]) for t in (0, 1) if (on := v.wheel_track == t).any()]
         r_start = np.empty(v.n_wheels)
-        for trk, on in tracks:
-            r_start[on] = np.interp(xs[on], x, r[k, trk])
+        for trk, on, xs_on in wheels[key]:
+            r_start[on] = np.interp(xs_on, x, r[k, trk])
         rhs[k] = v.wheel_map.T @ (v.tyre_stiffness * r_start)
-        stiff[k] = k_rg
+        stiff[k] = per_vehicle[id(v)]
     return np.linalg.solve(stiff, rhs[:, :, None])[:, :, 0]
 
 
