@@ -76,6 +76,9 @@ def compare_kernels(bridge, truck, roads, speeds, repeats: int) -> dict:
 
     # the baseline converts the product's shared line blocks to its per-crossing copies
     # (what the old set-up built) before its clock starts: counted in its batch wall time
+    # (about 6 ms for 256 crossings, where the old set-up's own copy took about 1 ms less
+    # than the new set-up plus the conversion: under 1 % of the whole-batch ratio, in the new
+    # kernel's favour; the integration ratio excludes it)
     kernels = {"new": new, "baseline": _baseline_kernel.call}
     wall: dict[str, list[float]] = {k: [] for k in kernels}
     integ: dict[str, list[float]] = {k: [] for k in kernels}

@@ -136,8 +136,12 @@ def profile(name: str, bridge, prep, idx: list[int]) -> dict:
     def call(*a):
         cyc[:] = 0.0
         cyc[-1] = float(_stamp(mod))
-        if name == "baseline":  # it predates the solver's trailing abort-flag argument
-            a = a[:-1]
+        if name == "baseline":  # per-crossing line blocks, and no trailing abort flag
+            sys.path.insert(0, str(ROOT / "benchmarks"))
+            import _baseline_kernel
+
+            a = list(a[:-1])
+            a[5], a[6] = _baseline_kernel.legacy_blocks(a[5], a[6])
         t0 = time.perf_counter()
         mod.integrate(*a, cyc)
         call.wall = time.perf_counter() - t0

@@ -176,17 +176,44 @@ def _st(a, r, x):
 
 @njit(cache=True, inline="always")
 def _add(x, y):
-    return (x[0] + y[0], x[1] + y[1], x[2] + y[2], x[3] + y[3], x[4] + y[4], x[5] + y[5], x[6] + y[6], x[7] + y[7])
+    return (
+        x[0] + y[0],
+        x[1] + y[1],
+        x[2] + y[2],
+        x[3] + y[3],
+        x[4] + y[4],
+        x[5] + y[5],
+        x[6] + y[6],
+        x[7] + y[7],
+    )
 
 
 @njit(cache=True, inline="always")
 def _sub(x, y):
-    return (x[0] - y[0], x[1] - y[1], x[2] - y[2], x[3] - y[3], x[4] - y[4], x[5] - y[5], x[6] - y[6], x[7] - y[7])
+    return (
+        x[0] - y[0],
+        x[1] - y[1],
+        x[2] - y[2],
+        x[3] - y[3],
+        x[4] - y[4],
+        x[5] - y[5],
+        x[6] - y[6],
+        x[7] - y[7],
+    )
 
 
 @njit(cache=True, inline="always")
 def _mul(x, y):
-    return (x[0] * y[0], x[1] * y[1], x[2] * y[2], x[3] * y[3], x[4] * y[4], x[5] * y[5], x[6] * y[6], x[7] * y[7])
+    return (
+        x[0] * y[0],
+        x[1] * y[1],
+        x[2] * y[2],
+        x[3] * y[3],
+        x[4] * y[4],
+        x[5] * y[5],
+        x[6] * y[6],
+        x[7] * y[7],
+    )
 
 
 @njit(cache=True, inline="always")
@@ -585,7 +612,8 @@ def _integrate_group(
                 for q in range(k_0[j], k_0[j + 1]):
                     m = k_m[q]
                     a = _sub(
-                        a, _add(_mul(_ld(kv, q), _ld(yt, iv + m)), _mul(_ld(cv, q), _ld(yt, ivd + m)))
+                        a,
+                        _add(_mul(_ld(kv, q), _ld(yt, iv + m)), _mul(_ld(cv, q), _ld(yt, ivd + m))),
                     )
                 for q in range(t_0[j], t_0[j + 1]):
                     a = _add(a, _mul(_ld(tt_v, q), _ld(dpw, t_i[q])))

@@ -4,9 +4,12 @@
 crossing per thread, shape functions at every stage, dense vehicle matrices; its source is
 ``benchmarks/_baseline_kernel.py``, the file is written by ``tools/kernel_reference.py``):
 HS20 and two-axle trucks and a moving force, both lanes, lateral offsets, a bump that
-lifts tyres off. The current kernel sums in the same order; it evaluates stage 4 at
-``(n + 1) dt`` instead of ``n dt + dt``, and measured differences are below 2e-15 of each
-history's peak. The tolerance, 1e-12 of the peak, leaves room for another CPU or libm while
+lifts tyres off. The current kernel sums in the same order, but evaluates the line
+functions by Horner's scheme, the road cell and element coordinate by multiplication with
+the inverse spacing, and stage 4 at ``(n + 1) dt`` instead of ``n dt + dt``: measured
+differences on this set are 4.7e-15 (stress), 1.1e-14 (tyre force) and 3.6e-15 (modal) of
+each history's peak, and up to 3.5e-14 / 1.6e-13 where tyres lift off (a review's batch of
+256 varied crossings). The tolerance, 1e-12 of the peak, leaves room for another CPU or libm while
 any change to a term of the equations moves the histories by 1e-6 or more.
 """
 
