@@ -4,9 +4,12 @@
 crossing per thread, shape functions at every stage, dense vehicle matrices; its source is
 ``benchmarks/_baseline_kernel.py``, the file is written by ``tools/kernel_reference.py``):
 HS20 and two-axle trucks and a moving force, both lanes, lateral offsets, a bump that
-lifts tyres off. The current kernel sums in the same order; it evaluates stage 4 at
-``(n + 1) dt`` instead of ``n dt + dt``, and measured differences are below 2e-15 of each
-history's peak. The tolerance, 1e-12 of the peak, leaves room for another CPU or libm while
+lifts tyres off. The current kernel sums in the same order, but evaluates the line
+functions by Horner's scheme, the road cell and element coordinate by multiplication with
+the inverse spacing, and stage 4 at ``(n + 1) dt`` instead of ``n dt + dt``: measured
+differences on this set are 4.7e-15 (stress), 1.1e-14 (tyre force) and 3.6e-15 (modal) of
+each history's peak, and up to 3.5e-14 / 1.6e-13 where tyres lift off (a review's batch of
+256 varied crossings). The tolerance, 1e-12 of the peak, leaves room for another CPU or libm while
 any change to a term of the equations moves the histories by 1e-6 or more.
 """
 
@@ -46,12 +49,16 @@ def test_equals_the_replaced_kernel_to_round_off(crossings):
 
 
 def test_a_crossing_alone_equals_it_in_any_lane_group(paper_bridge, hs20):
-    # six crossings: one full group of four, one group padded with two copies
+    from physics.dynamics._kernel import LANES
+
+    # LANES + 3 crossings: one full lane group, one group padded with copies of its last
+    n = LANES + 3
     rng = np.random.default_rng(7)
-    speeds = rng.uniform(10, 30, 6)
-    roads = [physics.RoadProfile.from_class("good", seed=s) for s in range(6)]
-    batch = physics.simulate_batch(paper_bridge, hs20, roads, speeds, lane=[0, 1, 0, 1, 0, 1])
-    for i in (0, 3, 5):
+    speeds = rng.uniform(10, 30, n)
+    roads = [physics.RoadProfile.from_class("good", seed=s) for s in range(n)]
+    lanes = [k % 2 for k in range(n)]
+    batch = physics.simulate_batch(paper_bridge, hs20, roads, speeds, lane=lanes)
+    for i in (0, LANES - 1, n - 1):
         one = physics.simulate(paper_bridge, hs20, roads[i], speeds[i], lane=i % 2)
         assert_array_equal(batch[i].stress, one.stress)  # bitwise
         assert_array_equal(batch[i].tyre_force, one.tyre_force)
