@@ -225,6 +225,8 @@ class RoadProfile:
         dx_m : grid spacing, m; must resolve the shortest wavelength (dx <= 1 / (4 n_max)).
         rng : source of the phases; defaults to ``default_rng(self.seed)``.
         """
+        if rng is not None and not isinstance(rng, np.random.Generator):
+            raise InputError(f"rng must be a numpy Generator or None, got {type(rng).__name__}")
         rng = rng if rng is not None else np.random.default_rng(self.seed)
         x, r, dr, (n, amp, theta) = _realise(
             [self], [rng], x_start_m, length_m, dx_m, None, None, keep=True
@@ -261,11 +263,36 @@ def realise_batch(
     x : (n_points,) grid, m; r, dr : (n, 2, n_points) elevation (m) and slope of the
     left and right track of every road (views of ``out_r`` / ``out_dr`` when given).
     """
+    if not isinstance(profiles, Sequence) or not isinstance(rngs, Sequence):
+        raise InputError(
+            "profiles and rngs must be sequences (one per road), got "
+            f"{type(profiles).__name__} and {type(rngs).__name__}"
+        )
     if len(profiles) != len(rngs):
         raise InputError(f"{len(profiles)} profiles but {len(rngs)} generators")
+    if not profiles:
+        raise InputError("realise_batch needs at least one road, got none")
+    for i, (p, g) in enumerate(zip(profiles, rngs, strict=True)):
+        if not isinstance(p, RoadProfile):
+            raise InputError(f"profiles[{i}] must be a RoadProfile, got {type(p).__name__}")
+        if g is not None and not isinstance(g, np.random.Generator):
+            raise InputError(
+                f"rngs[{i}] must be a numpy Generator or None, got {type(g).__name__}"
+            )
+    for name, a in (("out_r", out_r), ("out_dr", out_dr)):
+        if a is not None and not (
+            isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous
+        ):
+            raise InputError(f"{name} must be a C-contiguous float64 array")
+    if out_r is not None and out_dr is not None and np.may_share_memory(out_r, out_dr):
+        raise InputError("out_r and out_dr must not share memory")
     x, r, dr, _ = _realise(profiles, rngs, x_start_m, length_m, dx_m, out_r, out_dr)
     return x, r, dr
 
+
+#: Grid points of one drawn road at most (2^27, about 2.7 km at 0.02 m: a crossing's road is
+#: some 7 000; its spectrum and profiles then take about 8 GiB).
+MAX_ROAD_POINTS = float(1 << 27)
 
 #: Roads whose spectra go through one inverse-FFT call (bounds the temporary arrays:
 #: 32 roads of 2 tracks and 8192 points are ~8 MB of spectra and ~8 MB of profiles; 32
@@ -277,8 +304,14 @@ def _realise(profiles, rngs, x_start_m, length_m, dx_m, out_r, out_dr, keep=Fals
     """The road grid, each profile's tracks on it and (``keep``) its harmonics; see
     :func:`realise_batch`. The phases are drawn road by road, in order, each from its own
     generator; the inverse FFTs of roads sharing a wave-number band run together."""
+    finite("x_start_m", x_start_m)
     positive("length_m", length_m, "m")
     positive("dx_m", dx_m, "m")
+    if length_m / dx_m > MAX_ROAD_POINTS:
+        raise InputError(
+            f"a road of length_m={length_m:g} m at dx_m={dx_m:g} m has "
+            f"{length_m / dx_m:.3g} points, more than {MAX_ROAD_POINTS:.3g}"
+        )
     for p in profiles:
         if dx_m > 1.0 / (4.0 * p.n_max):
             raise InputError(

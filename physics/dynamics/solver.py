@@ -408,8 +408,9 @@ def _check_geometry(bridge, vehs, lats, sp, dts, opts) -> np.ndarray:
         ok &= (np.abs(lat + lo) <= half / 2 + 1e-9) & (np.abs(lat + hi) <= half / 2 + 1e-9)
     ok &= ~has_dof | (sp <= MAX_VEHICLE_SPEED_MPS)
     ok &= sp * dts <= le
-    dur = (opts.approach_m + bridge.span_m + length) / sp + opts.tail_s
-    n_steps = np.minimum(np.ceil(dur / dts - 1e-9), 2.0**62).astype(np.int64)
+    with np.errstate(over="ignore", invalid="ignore"):  # _check_each names such a value
+        dur = (opts.approach_m + bridge.span_m + length) / sp + opts.tail_s
+        n_steps = np.minimum(np.ceil(dur / dts - 1e-9), 2.0**62).astype(np.int64)
     ok &= n_steps <= MAX_STEPS
     if not ok.all():
         return _check_each(bridge, vehs, lats, sp, dts, opts)
@@ -756,10 +757,15 @@ def _road_block(
     drg = np.empty((nb, 2, n_grid))
     gx0 = np.empty(nb)
     y0 = np.zeros((nb, 2 * nm + 2 * nv))
-    by_margin: dict[float, list[int]] = {}
+    # runs of consecutive crossings with the same margin, in crossing order: a generator
+    # shared by several roads then feeds them in the order it always has
+    runs: list[tuple[float, list[int]]] = []
     for k, mg in enumerate(margins):
-        by_margin.setdefault(mg, []).append(k)
-    for mg, ks in by_margin.items():
+        if runs and runs[-1][0] == mg:
+            runs[-1][1].append(k)
+        else:
+            runs.append((mg, [k]))
+    for mg, ks in runs:
         # The road extent depends only on the approach, the span and (for very long
         # vehicles) the vehicle, never on the speed or the batch: one seed, one road.
         whole = len(ks) == nb

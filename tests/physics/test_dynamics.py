@@ -314,3 +314,20 @@ def test_a_crossing_gives_the_same_numbers_alone_and_anywhere_in_a_mixed_batch(p
             np.testing.assert_array_equal(c.stress, one.stress)
             np.testing.assert_array_equal(c.tyre_force, one.tyre_force)
             assert c.min_tyre_force_n == one.min_tyre_force_n
+
+
+def test_a_generator_shared_by_roads_feeds_them_in_crossing_order(paper_bridge):
+    # vehicles of different lengths get roads of different margins; the roads are still
+    # drawn in crossing order, so crossing 1 draws second here as in a batch of two
+    long_, short = physics.HS20Truck(axle_spacing=[4.27, 24.0]), physics.HS20Truck()
+    from physics.dynamics.solver import ROAD_MARGIN_M
+
+    assert long_.length_m + 5.0 > ROAD_MARGIN_M > short.length_m + 5.0  # two margins
+    roads = [physics.RoadProfile(phi_n0=16e-6, seed=s) for s in range(4)]
+    four = physics.simulate_batch(
+        paper_bridge, [long_, short, long_, short], roads, [20.0] * 4,
+        rng=[np.random.default_rng(3)] * 4,
+    )  # fmt: skip
+    g = np.random.default_rng(3)
+    two = physics.simulate_batch(paper_bridge, [long_, short], roads[:2], [20.0] * 2, rng=[g] * 2)
+    np.testing.assert_array_equal(four[1].stress, two[1].stress)

@@ -1,11 +1,14 @@
 """Road profiles: PSD of Eq. (4), classes, bumps, coherence."""
 
+import re
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 from scipy.signal import welch
 
 import physics
+from physics.road import realise_batch
 
 
 def test_welch_psd_matches_phi_over_the_band():
@@ -163,3 +166,32 @@ def test_realise_batch_refuses_mismatched_arguments():
         physics.road.realise_batch(
             ps, [np.random.default_rng(0)] * 2, 0.0, 10.0, out_r=np.zeros((2, 2, 10))
         )
+
+
+@pytest.mark.parametrize(
+    "call, what",
+    [
+        (lambda R, g: realise_batch([], [], 0.0, 10.0), "at least one road"),
+        (lambda R, g: realise_batch([R], [5], 0.0, 10.0), "rngs[0] must be a numpy Generator"),
+        (lambda R, g: realise_batch([3], [None], 0.0, 10.0), "profiles[0] must be a RoadProfile"),
+        (lambda R, g: realise_batch([R], g, 0.0, 10.0), "must be sequences"),
+        (
+            lambda R, g: realise_batch([R], [g], 0.0, 10.0, out_r=np.zeros((1, 2, 600), int)),
+            "out_r must be a C-contiguous float64",
+        ),
+        (
+            lambda R, g: (
+                (a := np.zeros((1, 2, 600))) is not None
+                and realise_batch([R], [g], 0.0, 10.0, out_r=a, out_dr=a)
+            ),
+            "must not share memory",
+        ),
+        (lambda R, g: realise_batch([R], [g], float("nan"), 10.0), "x_start_m must be finite"),
+        (lambda R, g: R.realise(0.0, 1e12), "more than"),
+        (lambda R, g: R.realise(0.0, 10.0, rng=5), "rng must be a numpy Generator"),
+    ],
+)
+def test_realise_batch_refuses_bad_input_by_name(call, what):
+    R = physics.RoadProfile.from_class("good", seed=1)
+    with pytest.raises(physics.InputError, match=re.escape(what)):
+        call(R, np.random.default_rng(1))
