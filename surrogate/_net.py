@@ -18,6 +18,13 @@ runs. theta is proportional to the number of periods of the bridge's first mode 
 crossing, in which the dynamic amplification oscillates (about six periods over 10-30 m/s
 on the paper bridge): an MLP on the plain speed learns those wiggles slowly (spectral bias)
 and smooths them away.
+Optional remaining-thickness feature (``thickness`` = (t_0, f)): the network also sees
+ln t(C), t(C) = t_0 - f C (mm), the remaining thickness of the plate the corrosion consumes
+first (initial thickness t_0 mm, f corroding faces; C the penetration per face), scaled by
+its range over the training runs. D_p accelerates as that plate nears its minimum
+thickness (the section's modulus falls faster than linearly in C there), which a network
+on C alone smooths; ln t(C) steepens without bound as t -> 0, as the physics does.
+
 The members' weights are stacked in ``(M, fan_in, fan_out)`` tensors and evaluated
 with one batched matrix product, so an ensemble costs one pass, not ``M``.
 
@@ -79,6 +86,8 @@ class MixtureNet(nn.Module):
         with K > 0, ``speed_col`` is the speed column (it then enters as 1/v, and
         ``x_offset``/``x_scale`` of that column apply to 1/v), ``pen_col`` the corrosion
         penetration column (µm; None: r = 1) and ``ratio`` the coefficients b_i of r(C).
+    thickness : (t_0 mm, corroding faces) of the plate consumed first: the network also
+        sees ln(t_0 - faces C) (mm; C from ``pen_col``, µm); empty: not.
     """
 
     def __init__(
@@ -93,6 +102,7 @@ class MixtureNet(nn.Module):
         speed_col: int | None = None,
         pen_col: int | None = None,
         ratio: tuple[float, ...] = (),
+        thickness: tuple[float, ...] = (),
     ):
         super().__init__()
         self.n_levels = [int(k) for k in n_levels]
@@ -113,7 +123,18 @@ class MixtureNet(nn.Module):
                 raise ValueError("speed_col and pen_col must be continuous input columns")
             self.register_buffer("phase_range", torch.tensor([0.0, 1.0]))
             self.register_buffer("harmonic_freq", math.pi * torch.arange(1.0, self.harmonics + 1))
-        width = len(self._cont) + 2 * self.harmonics + sum(self.n_levels[j] for j in self._cat)
+        self.thickness = tuple(float(v) for v in thickness)
+        if self.thickness:
+            if len(self.thickness) != 2 or pen_col not in self._cont:
+                raise ValueError("thickness needs (t_0, faces) and a continuous pen_col")
+            # offset and scale of ln t over the training runs (set by the trainer)
+            self.register_buffer("thickness_scale", torch.tensor([0.0, 1.0]))
+        width = (
+            len(self._cont)
+            + bool(self.thickness)
+            + 2 * self.harmonics
+            + sum(self.n_levels[j] for j in self._cat)
+        )
         gen = torch.Generator().manual_seed(int(seed))
         layers = []
         for h in hidden:
@@ -133,20 +154,37 @@ class MixtureNet(nn.Module):
             theta = theta * (1.0 + r)
         return theta
 
+    def log_thickness(self, x: torch.Tensor) -> torch.Tensor:
+        """ln t(C) (t in mm) of each row, shape (n,) (only with ``thickness``); NaN where
+        the plate is consumed (t <= 0): the model refuses such inputs before this."""
+        t0, faces = self.thickness
+        # in µm, then mm: 1e3 t_0 - f C is exact in float32 for whole µm (t = 1 mm -> ln 0)
+        return torch.log(1e3 * t0 - faces * x[:, self.pen_col]) - math.log(1e3)
+
     def _continuous(self, x: torch.Tensor):
         """(features, offsets, scales) of the continuous block of the first layer's input:
-        the continuous inputs (the speed as 1/v with ``harmonics``), then the sin and cos
-        of the crossing phase's harmonics (offset 0, scale 1)."""
+        the continuous inputs (the speed as 1/v with ``harmonics``), ln t(C) with
+        ``thickness``, then the sin and cos of the crossing phase's harmonics (offset 0,
+        scale 1)."""
         cont = self._cont
         off, sc = self.x_offset[cont], self.x_scale[cont]
-        if not self.harmonics:
+        if not (self.harmonics or self.thickness):
             return x[:, cont], off, sc
-        cols = [1.0 / x[:, j] if j == self.speed_col else x[:, j] for j in cont]
-        lo, hi = self.phase_range[0], self.phase_range[1]
-        ang = ((self.phase(x) - lo) / (hi - lo))[:, None] * self.harmonic_freq
-        f = torch.cat([torch.stack(cols, 1), torch.sin(ang), torch.cos(ang)], dim=1)
-        k2 = 2 * self.harmonics
-        return f, torch.cat([off, off.new_zeros(k2)]), torch.cat([sc, sc.new_ones(k2)])
+        h = self.harmonics
+        cols = [1.0 / x[:, j] if h and j == self.speed_col else x[:, j] for j in cont]
+        offs, scs = [off], [sc]
+        if self.thickness:
+            cols.append(self.log_thickness(x))
+            offs.append(self.thickness_scale[:1])
+            scs.append(self.thickness_scale[1:])
+        f = torch.stack(cols, 1)
+        if h:
+            lo, hi = self.phase_range[0], self.phase_range[1]
+            ang = ((self.phase(x) - lo) / (hi - lo))[:, None] * self.harmonic_freq
+            f = torch.cat([f, torch.sin(ang), torch.cos(ang)], dim=1)
+            offs.append(off.new_zeros(2 * h))
+            scs.append(sc.new_ones(2 * h))
+        return f, torch.cat(offs), torch.cat(scs)
 
     def _first_layer(self, x: torch.Tensor) -> torch.Tensor:
         """Pre-activation of the first hidden layer, (M, n, h).

@@ -96,7 +96,7 @@ def _check_warm_start(model, warm_start, version) -> None:
             f"warm_start was trained on physics model version {warm_start.model_version_}, "
             f"these runs are version {version}"
         )
-    for k in ("speed_harmonics", "frequency_ratio"):
+    for k in ("speed_harmonics", "frequency_ratio", "plate_thickness"):
         if getattr(model, k) != getattr(warm_start, k):
             raise InputError(
                 f"warm_start has {k} = {getattr(warm_start, k)!r}, this model "
@@ -162,20 +162,34 @@ def _bounds(df, names, levels, warm_start) -> dict:
 
 def _check_speed_features(model, bounds) -> None:
     """With ``speed_harmonics``: speeds > 0 (they enter as 1/v) and a frequency ratio
-    r(C) > 0 over the training box."""
-    if not int(model.speed_harmonics):
-        return
-    if bounds["speed_mps"][0] <= 0:
+    r(C) > 0 over the training box; with ``plate_thickness``, a remaining thickness > 0."""
+    if int(model.speed_harmonics) and bounds["speed_mps"][0] <= 0:
         raise InputError(
             f"speed_harmonics needs speeds > 0 (the speed enters as 1/v), got a minimum of "
             f"{bounds['speed_mps'][0]} m/s"
         )
+    _check_thickness_feature(model, bounds)
+    if not int(model.speed_harmonics):
+        return
     c = np.linspace(*bounds["penetration_um"], 101) * 1e-3
     r = 1.0 + sum(b * c ** (i + 1) for i, b in enumerate(model.frequency_ratio))
     if np.min(r) <= 0:
         raise InputError(
             f"frequency_ratio {tuple(model.frequency_ratio)} gives a frequency ratio <= 0 "
             f"inside the training box (penetration up to {bounds['penetration_um'][1]} µm)"
+        )
+
+
+def _check_thickness_feature(model, bounds) -> None:
+    """With ``plate_thickness``: the plate is not consumed anywhere in the training box."""
+    if not model.plate_thickness:
+        return
+    t0, faces = (float(v) for v in model.plate_thickness)
+    hi = float(bounds["penetration_um"][1])
+    if t0 - faces * hi * 1e-3 <= 0:
+        raise InputError(
+            f"plate_thickness {tuple(model.plate_thickness)}: the plate is consumed at "
+            f"penetration_um {hi:g} of the training runs (limit {t0 / faces * 1e3:g} µm)"
         )
 
 
@@ -271,6 +285,13 @@ def _new_net(model, data: TrainData, warm_start):
             theta = net.phase(torch.from_numpy(data.x))
             lo, hi = float(theta.min()), float(theta.max())
             net.phase_range.copy_(torch.tensor([lo, hi if hi > lo else lo + 1.0]))
+        if net.thickness:
+            t0, faces = net.thickness
+            lo, hi = (float(np.log(t0 - faces * 1e-3 * c)) for c in data.bounds["penetration_um"])
+            lo, hi = min(lo, hi), max(lo, hi)
+            net.thickness_scale.copy_(
+                torch.tensor([0.5 * (lo + hi), 0.5 * (hi - lo) if hi > lo else 1.0])
+            )
         net.y_offset.copy_(torch.tensor([data.y_d.mean(), data.y_n.mean()]))
         net.y_scale.copy_(torch.tensor([max(data.y_d.std(), 1e-6), max(data.y_n.std(), 1e-6)]))
     return net

@@ -153,6 +153,11 @@ class StressSurrogate:
     frequency_ratio : coefficients (b_1, b_2, ...) of the first-mode frequency of the
         corroded bridge over the pristine one, r(C) = 1 + sum_i b_i (C / 1 mm)^i, C the
         corrosion penetration (empty: r = 1); only with ``speed_harmonics``.
+    plate_thickness : ``(t_0, faces)``, initial thickness (mm) and corroding faces of the
+        plate the corrosion consumes first (``[surrogate] plate_thickness_input``): the
+        network also sees ln(t_0 - faces C), the log of its remaining thickness (mm), C the
+        penetration per face; inputs at which that plate is consumed (t <= 0) are refused.
+        Empty: not (see :mod:`surrogate._net`).
 
     Attributes
     ----------
@@ -186,6 +191,7 @@ class StressSurrogate:
         random_state: int = 0,
         speed_harmonics: int = 0,
         frequency_ratio: tuple[float, ...] = (),
+        plate_thickness: tuple[float, ...] = (),
     ):
         self.form = form
         self.hidden = tuple(hidden)
@@ -202,12 +208,14 @@ class StressSurrogate:
         self.random_state = random_state
         self.speed_harmonics = speed_harmonics
         self.frequency_ratio = tuple(frequency_ratio)
+        self.plate_thickness = tuple(plate_thickness)
 
     # -- parameters ------------------------------------------------------------------------
     def get_params(self) -> dict:
         keys = (
             "form hidden n_components n_members epochs patience batch_size learning_rate weight_decay "
-            "validation_fraction refit m random_state speed_harmonics frequency_ratio"
+            "validation_fraction refit m random_state speed_harmonics frequency_ratio "
+            "plate_thickness"
         ).split()
         return {k: getattr(self, k) for k in keys}
 
@@ -231,6 +239,11 @@ class StressSurrogate:
             raise InputError("frequency_ratio needs speed_harmonics > 0 (it sets their phase)")
         if not all(np.isfinite(float(b)) for b in self.frequency_ratio):
             raise InputError(f"frequency_ratio must be finite, got {self.frequency_ratio}")
+        t = self.plate_thickness
+        if t and not (len(t) == 2 and all(np.isfinite(float(v)) and float(v) > 0 for v in t)):
+            raise InputError(
+                f"plate_thickness must be (t_0 mm, faces), both > 0, or empty; got {t}"
+            )
         if not (self.learning_rate > 0 and self.weight_decay >= 0 and self.m > 0):
             raise InputError(
                 f"need learning_rate > 0, weight_decay >= 0, m > 0; got {self.learning_rate}, "
@@ -238,15 +251,20 @@ class StressSurrogate:
             )
 
     def net_options(self, names: list[str]) -> dict:
-        """Keyword arguments of :class:`surrogate._net.MixtureNet` for the speed features."""
-        if not int(self.speed_harmonics):
-            return {}
-        return {
-            "harmonics": int(self.speed_harmonics),
-            "speed_col": names.index("speed_mps"),
-            "pen_col": names.index("penetration_um"),
-            "ratio": tuple(float(b) for b in self.frequency_ratio),
-        }
+        """Keyword arguments of :class:`surrogate._net.MixtureNet` for the speed and
+        thickness features."""
+        opts: dict = {}
+        if int(self.speed_harmonics):
+            opts.update(
+                harmonics=int(self.speed_harmonics),
+                speed_col=names.index("speed_mps"),
+                ratio=tuple(float(b) for b in self.frequency_ratio),
+            )
+        if self.plate_thickness:
+            opts["thickness"] = tuple(float(v) for v in self.plate_thickness)
+        if opts:
+            opts["pen_col"] = names.index("penetration_um")
+        return opts
 
     def mixture_shape(self) -> tuple[int, int]:
         """(members, components) of the output mixture for this ``form``."""
@@ -326,6 +344,7 @@ class StressSurrogate:
         if isinstance(X, torch.Tensor):
             check_tensor(X, self.input_names_, self.levels_)
             self._check_speeds(X.detach())
+            self._check_thickness(X.detach())
             self.n_extrapolated_ = check_box(
                 X.detach().cpu().numpy(),
                 self.input_names_,
@@ -336,6 +355,7 @@ class StressSurrogate:
             return X.to(torch.float32), True
         x, _ = encode_inputs(X, self.input_names_, self.levels_, strict=strict)
         self._check_speeds(x)
+        self._check_thickness(x)
         self.n_extrapolated_ = check_box(
             x, self.input_names_, self.bounds_, self.levels_, stacklevel=4
         )
@@ -354,6 +374,25 @@ class StressSurrogate:
             raise InputError(
                 f"{bad} input row(s) have speed_mps <= 0 (smallest {float(v.min()):g} m/s): "
                 f"this model's speed features (speed_harmonics) need speeds > 0"
+            )
+
+    def _check_thickness(self, x) -> None:
+        """With the plate-thickness feature: refuse inputs at which the plate is consumed
+        (remaining thickness t_0 - faces C <= 0, float32 as the network sees it), where
+        ln t has no value, as the physics refuses a consumed plate."""
+        t = getattr(self.net_, "thickness", ())
+        if not t:
+            return
+        j = self.net_.pen_col
+        c = np.asarray(x[:, j].cpu().numpy() if hasattr(x, "cpu") else x[:, j], np.float32)
+        rem = np.float32(1e3 * t[0]) - np.float32(t[1]) * c  # µm, as the network has it
+        bad = int(np.count_nonzero(~(rem > 0)))
+        if bad:
+            raise InputError(
+                f"{bad} input row(s) have penetration_um at which the corroding plate "
+                f"({t[0]:g} mm, {t[1]:g} face(s)) is consumed (largest {float(c.max()):g} µm, "
+                f"limit {t[0] / t[1] * 1e3:g} µm): this model's plate_thickness feature "
+                f"needs a remaining thickness > 0"
             )
 
     def _params(self, x):

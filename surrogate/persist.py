@@ -194,12 +194,16 @@ def load_model(cls, path, *, scenario=None, store=None):
     p = dict(meta["params"])
     p["hidden"] = tuple(p["hidden"])
     p["frequency_ratio"] = tuple(p.get("frequency_ratio", ()))
+    # files written before the plate-thickness feature have no key: the feature is off
+    p["plate_thickness"] = tuple(p.get("plate_thickness", ()))
     model = cls(**p)
     mm, k = model.mixture_shape()
     try:
         opts = model.net_options(list(meta["input_names"]))
     except ValueError:
-        raise InputError(f"model file {str(path)!r}: speed features without speed inputs") from None
+        raise InputError(
+            f"model file {str(path)!r}: speed or thickness features without their inputs"
+        ) from None
     net = MixtureNet(meta["n_levels"], model.hidden, mm, k, **opts)
     try:
         net.load_state_dict(blob["state"])

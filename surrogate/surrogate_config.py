@@ -10,10 +10,10 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Literal
 
-from physics.errors import ConfigError
+from physics.errors import ConfigError, InputError
 from physics.validation import NUMBER, check_table
 
-__all__ = ["SurrogateConfig", "MAX_HARMONICS"]
+__all__ = ["SurrogateConfig", "MAX_HARMONICS", "first_consumed_plate"]
 
 #: Harmonics of the crossing phase beyond this resolve nothing the physics has (the paper
 #: bridge's response shows about six first-mode periods over the speed range; 12 are used).
@@ -42,6 +42,10 @@ class SurrogateConfig:
         :class:`surrogate.StressSurrogate`): harmonics of the crossing phase r(C) / v and the
         coefficients of r(C), the first-mode frequency of the corroded bridge over the
         pristine one (C in mm).
+    plate_thickness : (t_0 mm, corroding faces) of the plate the corrosion consumes
+        first; the network then also sees the log of its remaining thickness (empty: not).
+        In the scenario: ``plate_thickness_input = true`` (taken from the bridge and the
+        corroding faces, :func:`surrogate.evaluate.first_consumed_plate`).
     baselines : also fit the quadratic response surface and the GP and report them.
     gp_max_runs : runs the GP baseline uses at most (its cost grows as n^3).
     """
@@ -60,6 +64,7 @@ class SurrogateConfig:
     seed: int = 0
     speed_harmonics: int = 0
     frequency_ratio: tuple[float, ...] = ()
+    plate_thickness: tuple[float, ...] = ()
     validation_points: int = 32
     validation_replicates: int = 32
     validation_seed: int = 9021
@@ -89,6 +94,12 @@ class SurrogateConfig:
             raise ConfigError("frequency_ratio needs speed_harmonics > 0 (it sets their phase)")
         if not all(math.isfinite(b) for b in self.frequency_ratio):
             raise ConfigError(f"frequency_ratio must be finite, got {list(self.frequency_ratio)}")
+        if self.plate_thickness and not (
+            len(self.plate_thickness) == 2 and all(v > 0 for v in self.plate_thickness)
+        ):
+            raise ConfigError(
+                f"plate_thickness must be (t_0 mm, faces) > 0, got {self.plate_thickness}"
+            )
         if not 0.0 <= self.validation_fraction < 1.0:
             raise ConfigError(
                 f"validation_fraction must be in [0, 1), got {self.validation_fraction}"
@@ -150,6 +161,7 @@ class SurrogateConfig:
             "seed": (int,),
             "speed_harmonics": (int,),
             "frequency_ratio": (list, str),
+            "plate_thickness_input": (bool,),
             "validation_points": (int,),
             "validation_replicates": (int,),
             "validation_seed": (int,),
@@ -177,11 +189,52 @@ class SurrogateConfig:
                 table[k] = tuple(float(x) for x in v)
             elif allowed[k] is num:
                 table[k] = float(v)
+        if table.pop("plate_thickness_input", False):
+            table["plate_thickness"] = _plate_thickness(scenario)
         table.update({k: v for k, v in overrides.items() if v is not None})
         try:
             return cls(**table)
         except ConfigError as e:
             raise ConfigError(f"[surrogate] {e}") from None
+
+
+def first_consumed_plate(scenario) -> tuple[str, float, int]:
+    """The corroding plate that reaches the minimum thickness first: ``(name, t_0 mm, faces)``.
+
+    The plate with the least allowance per face, ``(t_0 - t_min) / faces``, of the
+    scenario's girder (the paper bridge: the 12 mm web, two faces, consumed at 5.5 mm per
+    face), with the corroding faces and minimum thickness the DOE runs use
+    (:func:`surrogate.evaluate.run_settings`). What ``plate_thickness_input`` feeds the
+    network: ln(t_0 - faces C), the log of that plate's remaining thickness. (Here, not in
+    :mod:`surrogate.evaluate`, whose source is part of the physics model version.)
+
+    Raises
+    ------
+    InputError
+        No plate corrodes (no ``[deterioration.corrosion]`` or no corroding faces).
+    """
+    from physics.structure.bridge import GirderBridge
+
+    from .evaluate import run_settings
+
+    s = run_settings(scenario)
+    faces = {p: int(n) for p, n in (s.corrosion_faces or ()) if n}
+    if not faces:
+        raise InputError("no plate corrodes in this scenario (no corroding faces)")
+    girder = scenario.bridge.values.get("girder") or GirderBridge().girder  # its default
+    t = {p: float(getattr(girder, p).thickness_m) for p in faces}
+    name = min(faces, key=lambda p: (t[p] - s.min_thickness_m) / faces[p])
+    return name, t[name] * 1e3, faces[name]
+
+
+def _plate_thickness(scenario) -> tuple[float, float]:
+    """``plate_thickness_input = true``: (t_0 mm, faces) of the scenario's first consumed
+    plate (:func:`surrogate.evaluate.first_consumed_plate`)."""
+    try:
+        _, t0, faces = first_consumed_plate(scenario)
+    except InputError as e:
+        raise ConfigError(f"[surrogate] plate_thickness_input = true: {e}") from None
+    return (float(t0), float(faces))
 
 
 def _auto_ratio(scenario) -> tuple[float, ...]:

@@ -1,0 +1,193 @@
+"""The remaining-plate-thickness input (``plate_thickness``) of StressSurrogate and its
+``[surrogate]`` key."""
+
+import json
+import tomllib
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from numpy.testing import assert_allclose
+
+from physics.config import scenario_from_mapping
+from physics.errors import ConfigError, ExtrapolationWarning, InputError
+from surrogate import StressSurrogate
+from surrogate.surrogate_config import SurrogateConfig, first_consumed_plate
+
+QUICK = Path(__file__).resolve().parents[2] / "experiments" / "configs" / "quick.toml"
+WEB = (12.0, 2.0)  # the quick bridge's web: 12 mm, two corroding faces
+
+
+@pytest.fixture(scope="module")
+def thick_model(runs):
+    """A small surrogate that also sees ln of the web's remaining thickness."""
+    return StressSurrogate(hidden=(16,), epochs=30, random_state=3, plate_thickness=WEB).fit(runs)
+
+
+def _encoded(m, runs):
+    from surrogate._inputs import encode_inputs
+
+    x, _ = encode_inputs(runs[m.input_names_], m.input_names_, m.levels_)
+    return x, torch.from_numpy(x)
+
+
+def test_thickness_feature_is_ln_of_the_remaining_web(thick_model, runs):
+    """The first layer sees (ln(12 - 2 C) - offset) / scale, the offset and scale spanning
+    [-1, 1] over the training box, after the continuous inputs and before the levels; the
+    folded first layer (prediction), the design rows (training) and the explicit product
+    agree."""
+    m, net = thick_model, thick_model.net_
+    x, xt = _encoded(m, runs)
+    lt = np.log(12.0 - 2.0 * runs.penetration_um.to_numpy() * 1e-3)
+    assert_allclose(net.log_thickness(xt).numpy(), lt, rtol=1e-6, atol=1e-7)
+    lo, hi = (np.log(12.0 - 2.0 * c * 1e-3) for c in m.bounds_["penetration_um"][::-1])
+    assert_allclose(net.thickness_scale.numpy(), [0.5 * (lo + hi), 0.5 * (hi - lo)], rtol=1e-6)
+    cont = [(x[:, j] - net.x_offset[j].item()) / net.x_scale[j].item() for j in range(3)]
+    f = np.column_stack(
+        [*cont, (lt - 0.5 * (lo + hi)) / (0.5 * (hi - lo)),
+         np.eye(2)[x[:, 3].astype(int)], np.eye(2)[x[:, 4].astype(int)]]
+    )  # fmt: skip
+    z = net.design(xt)
+    assert z.shape == (len(runs), 3 + 1 + 4)
+    assert_allclose(z.numpy(), f, atol=2e-5)
+    assert z[:, 3].min() == pytest.approx(-1, abs=1e-5) and z[:, 3].max() <= 1 + 1e-5
+    w, b = net.hidden[0].weight[0], net.hidden[0].bias[0, 0]
+    with torch.no_grad():
+        ref = torch.from_numpy(f).float() @ w + b
+        assert_allclose(net._first_layer(xt)[0].numpy(), ref.numpy(), atol=1e-4)
+        a, d = net(xt), net(z, design=True)
+    for key in a:
+        assert_allclose(a[key].numpy(), d[key].numpy(), rtol=1e-5, atol=1e-5)
+
+
+def test_thickness_feature_in_every_prediction_path(thick_model, runs):
+    """The batch path (MixtureNet._mean_damage_plain), the DataFrame path, the moments
+    and the tensor path agree; the tensor path's gradient in C carries d ln t / dC."""
+    m = thick_model
+    _, xt = _encoded(m, runs)
+    with torch.no_grad():
+        ref = m.net_.mean_damage(xt).numpy()
+    assert_allclose(m.net_.mean_damage_batched(xt, chunk=50).numpy(), ref, rtol=1e-5)
+    X = runs[m.input_names_]
+    assert_allclose(m.predict(X), ref, rtol=1e-5)
+    assert_allclose(m.predict_distribution(X).damage_mean, ref, rtol=1e-5)
+    xg = xt[:6].clone().requires_grad_(True)
+    m.predict(xg).sum().backward()
+    # the same gradient without the thickness term differs: remove it by detaching ln t
+    g_full = xg.grad[:, 2].clone()
+    net = m.net_
+    orig = net.log_thickness
+    try:
+        net.log_thickness = lambda x: orig(x.detach())
+        xh = xt[:6].clone().requires_grad_(True)
+        m.net_.mean_damage(xh).sum().backward()
+    finally:
+        del net.log_thickness
+    assert torch.isfinite(g_full).all()
+    assert not torch.allclose(g_full, xh.grad[:, 2], rtol=1e-3)
+
+
+def test_thickness_roundtrip_and_old_files(thick_model, model, runs, tmp_path):
+    """Saved with the feature, a model loads and predicts the same; a file written before
+    the feature existed (no ``plate_thickness`` key) loads with it off."""
+    from surrogate.persist import FORMAT, _checksum
+
+    p = tmp_path / "t.pt"
+    thick_model.save(p)
+    back = StressSurrogate.load(p)
+    X = runs[thick_model.input_names_].head(9)
+    assert back.plate_thickness == WEB and back.net_.thickness == WEB
+    assert_allclose(back.predict(X), thick_model.predict(X), rtol=0)
+    model.save(p)
+    blob = torch.load(p, weights_only=True)
+    meta = json.loads(blob["meta"])
+    del meta["params"]["plate_thickness"]
+    mj = json.dumps(meta, sort_keys=True)
+    torch.save({"format": FORMAT, "meta": mj, "state": blob["state"],
+                "sha256": _checksum(mj, blob["state"])}, p)  # fmt: skip
+    old = StressSurrogate.load(p)
+    assert old.plate_thickness == () and old.net_.thickness == ()
+    assert_allclose(old.predict(X), model.predict(X), rtol=0)
+    assert "thickness_scale" not in model.net_.state_dict()
+
+
+def test_consumed_plate_is_refused_everywhere(thick_model, model, runs):
+    """At C >= 6 mm the 12 mm web with two faces is gone (ln t undefined): every entry
+    point refuses with one line naming the input; the model without the feature still
+    extrapolates there. Just below, the model extrapolates (with a warning)."""
+    X = runs[thick_model.input_names_].head(4).copy()
+    _, t = _encoded(thick_model, runs.head(4))
+    for c in (6000.0, 7000.0):
+        bad = X.assign(penetration_um=[0.0, c, 100.0, 100.0])
+        tb = t.clone()
+        tb[1, 2] = c
+        calls = [
+            lambda b=bad: thick_model.predict(b),
+            lambda b=bad: thick_model.predict_distribution(b),
+            lambda b=bad: thick_model.sample(b, np.random.default_rng(0)),
+            lambda b=bad: thick_model.predict_cdf(b, np.zeros(4)),
+            lambda b=bad: thick_model.score(
+                runs.head(4).assign(penetration_um=b.penetration_um.values)
+            ),
+            lambda tb=tb: thick_model.predict(tb.requires_grad_(True)),
+        ]
+        for call in calls:
+            with pytest.raises(InputError, match="penetration_um .* consumed") as e:
+                call()
+            assert "\n" not in str(e.value)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExtrapolationWarning)
+        assert np.isfinite(model.predict(X.assign(penetration_um=7000.0))).all()
+        assert np.isfinite(thick_model.predict(X.assign(penetration_um=5990.0))).all()
+
+
+def test_thickness_checks_at_fit(thick_model, runs):
+    with pytest.raises(InputError, match="consumed at penetration_um 5500"):
+        StressSurrogate(epochs=1, plate_thickness=(11.0, 2.0)).fit(runs)
+    for bad in ((12.0,), (12.0, 0.0), (-1.0, 2.0), (float("nan"), 2.0)):
+        with pytest.raises(InputError, match="plate_thickness must be"):
+            StressSurrogate(epochs=1, plate_thickness=bad).fit(runs)
+    with pytest.raises(InputError, match="plate_thickness"):
+        StressSurrogate(hidden=(16,), epochs=1).fit(runs, warm_start=thick_model)
+    StressSurrogate(hidden=(16,), epochs=1, plate_thickness=WEB).fit(runs, warm_start=thick_model)
+
+
+def _scenario(surrogate=None, **edit):
+    data = tomllib.loads(QUICK.read_text())
+    if surrogate is not None:
+        data["surrogate"] = surrogate
+    for path, v in edit.items():
+        node = data
+        *head, last = path.split("__")
+        for k in head:
+            node = node[k]
+        node[last] = v
+    return scenario_from_mapping(data)
+
+
+def test_config_plate_thickness_input():
+    """``plate_thickness_input = true`` takes the first consumed plate of the bridge: the
+    web (12 mm, 2 faces, 5.5 mm allowance per face) on the quick preset; with the web not
+    corroding, the bottom flange (25 mm, 2 faces: 12 mm) before the top flange (20 mm,
+    1 face: 19 mm); parsed strictly."""
+    assert SurrogateConfig.from_scenario(_scenario({})).plate_thickness == ()
+    cfg = SurrogateConfig.from_scenario(_scenario({"plate_thickness_input": True}))
+    assert cfg.plate_thickness == WEB
+    assert cfg.estimator_params(3.0)["plate_thickness"] == WEB
+    sc = _scenario({"plate_thickness_input": False})
+    assert SurrogateConfig.from_scenario(sc).plate_thickness == ()
+    faces = {"top_flange": 1, "web": 0, "bottom_flange": 2}
+    sc = _scenario({"plate_thickness_input": True}, deterioration__corrosion__faces=faces)
+    assert first_consumed_plate(sc) == ("bottom_flange", 25.0, 2)
+    assert SurrogateConfig.from_scenario(sc).plate_thickness == (25.0, 2.0)
+    faces = {"top_flange": 1, "web": 0, "bottom_flange": 0}
+    sc = _scenario({"plate_thickness_input": True}, deterioration__corrosion__faces=faces)
+    assert first_consumed_plate(sc) == ("top_flange", 20.0, 1)
+    with pytest.raises(ConfigError, match="plate_thickness_input must be bool"):
+        SurrogateConfig.from_scenario(_scenario({"plate_thickness_input": "yes"}))
+    faces = {"top_flange": 0, "web": 0, "bottom_flange": 0}
+    sc = _scenario({"plate_thickness_input": True}, deterioration__corrosion__faces=faces)
+    with pytest.raises(ConfigError, match="plate_thickness_input = true: no plate corrodes"):
+        SurrogateConfig.from_scenario(sc)
