@@ -325,7 +325,8 @@ def _run(model, net, x, yd, yn, epochs: int, gen, xv=None, ydv=None, ynv=None, b
     n = z.shape[0]
     bs = min(int(model.batch_size), n)
     every = max(1, epochs // 50)
-    patience = math.inf if model.patience is None else int(model.patience)
+    fixed = model.patience is None or model.epoch_selection == "fixed"
+    patience = math.inf if fixed else int(model.patience)
     best = (math.inf, epochs, None)
     hist = []
     for ep in range(1, epochs + 1):
@@ -416,15 +417,19 @@ def _holdout_info(model, n_held: int, before: set, warm_start=None) -> dict:
 
 
 def _split_and_refit(model, data, warm_start, tensors, held, before, gen, bar):
-    """Hold out the ``held`` points (never seen by ``warm_start``), early-stop, refit."""
+    """Hold out the ``held`` points (never seen by ``warm_start``), early-stop (unless
+    ``epoch_selection`` is "fixed"), refit."""
     x, yd, yn = tensors
     v = held[data.groups]
     tr = ~v
     epochs = int(model.epochs)
     net = _new_net(model, data, warm_start)
     best, hist = _run(model, net, x[tr], yd[tr], yn[tr], epochs, gen, x[v], yd[v], yn[v], bar)
-    net.load_state_dict(best[2])
-    best_epoch = best[1]
+    if model.epoch_selection == "fixed":  # the held-out points only measure
+        best_epoch = epochs
+    else:
+        net.load_state_dict(best[2])
+        best_epoch = best[1]
     holdout = _holdout_metrics(model, net, data, v)
     used = data.keys if model.refit else data.keys[~held]
     if model.refit:

@@ -158,6 +158,10 @@ class StressSurrogate:
         network also sees ln(t_0 - faces C), the log of its remaining thickness (mm), C the
         penetration per face; inputs at which that plate is consumed (t <= 0) are refused.
         Empty: not (see :mod:`surrogate._net`).
+    epoch_selection : ``"held_out"``: the network on the split keeps its epoch of best
+        held-out likelihood and the refit runs that many epochs; ``"fixed"``: every network
+        runs exactly ``epochs`` (no early stopping, ``patience`` unused), the held-out
+        points only measure.
 
     Attributes
     ----------
@@ -192,6 +196,7 @@ class StressSurrogate:
         speed_harmonics: int = 0,
         frequency_ratio: tuple[float, ...] = (),
         plate_thickness: tuple[float, ...] = (),
+        epoch_selection: Literal["held_out", "fixed"] = "held_out",
     ):
         self.form = form
         self.hidden = tuple(hidden)
@@ -209,13 +214,14 @@ class StressSurrogate:
         self.speed_harmonics = speed_harmonics
         self.frequency_ratio = tuple(frequency_ratio)
         self.plate_thickness = tuple(plate_thickness)
+        self.epoch_selection = epoch_selection
 
     # -- parameters ------------------------------------------------------------------------
     def get_params(self) -> dict:
         keys = (
             "form hidden n_components n_members epochs patience batch_size learning_rate weight_decay "
             "validation_fraction refit m random_state speed_harmonics frequency_ratio "
-            "plate_thickness"
+            "plate_thickness epoch_selection"
         ).split()
         return {k: getattr(self, k) for k in keys}
 
@@ -243,6 +249,10 @@ class StressSurrogate:
         if t and not (len(t) == 2 and all(np.isfinite(float(v)) and float(v) > 0 for v in t)):
             raise InputError(
                 f"plate_thickness must be (t_0 mm, faces), both > 0, or empty; got {t}"
+            )
+        if self.epoch_selection not in ("held_out", "fixed"):
+            raise InputError(
+                f"epoch_selection must be 'held_out' or 'fixed', got {self.epoch_selection!r}"
             )
         if not (self.learning_rate > 0 and self.weight_decay >= 0 and self.m > 0):
             raise InputError(

@@ -46,6 +46,9 @@ class SurrogateConfig:
         first; the network then also sees the log of its remaining thickness (empty: not).
         In the scenario: ``plate_thickness_input = true`` (taken from the bridge and the
         corroding faces, :func:`surrogate.evaluate.first_consumed_plate`).
+    epoch_selection : ``"held_out"`` (the epoch of best held-out likelihood, with
+        ``patience``) or ``"fixed"`` (``epochs`` for every network; see
+        :class:`surrogate.StressSurrogate`).
     baselines : also fit the quadratic response surface and the GP and report them.
     gp_max_runs : runs the GP baseline uses at most (its cost grows as n^3).
     """
@@ -65,6 +68,7 @@ class SurrogateConfig:
     speed_harmonics: int = 0
     frequency_ratio: tuple[float, ...] = ()
     plate_thickness: tuple[float, ...] = ()
+    epoch_selection: Literal["held_out", "fixed"] = "held_out"
     validation_points: int = 32
     validation_replicates: int = 32
     validation_seed: int = 9021
@@ -94,6 +98,10 @@ class SurrogateConfig:
             raise ConfigError("frequency_ratio needs speed_harmonics > 0 (it sets their phase)")
         if not all(math.isfinite(b) for b in self.frequency_ratio):
             raise ConfigError(f"frequency_ratio must be finite, got {list(self.frequency_ratio)}")
+        if self.epoch_selection not in ("held_out", "fixed"):
+            raise ConfigError(
+                f'epoch_selection must be "held_out" or "fixed", got {self.epoch_selection!r}'
+            )
         if self.plate_thickness and not (
             len(self.plate_thickness) == 2 and all(v > 0 for v in self.plate_thickness)
         ):
@@ -162,6 +170,7 @@ class SurrogateConfig:
             "speed_harmonics": (int,),
             "frequency_ratio": (list, str),
             "plate_thickness_input": (bool,),
+            "epoch_selection": (str,),
             "validation_points": (int,),
             "validation_replicates": (int,),
             "validation_seed": (int,),

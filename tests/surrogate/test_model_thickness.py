@@ -1,5 +1,5 @@
-"""The remaining-plate-thickness input (``plate_thickness``) of StressSurrogate and its
-``[surrogate]`` key."""
+"""The remaining-plate-thickness input (``plate_thickness``) and the epoch schedule
+(``epoch_selection``) of StressSurrogate, and their ``[surrogate]`` keys."""
 
 import json
 import tomllib
@@ -103,12 +103,13 @@ def test_thickness_roundtrip_and_old_files(thick_model, model, runs, tmp_path):
     model.save(p)
     blob = torch.load(p, weights_only=True)
     meta = json.loads(blob["meta"])
-    del meta["params"]["plate_thickness"]
+    del meta["params"]["plate_thickness"], meta["params"]["epoch_selection"]
     mj = json.dumps(meta, sort_keys=True)
     torch.save({"format": FORMAT, "meta": mj, "state": blob["state"],
                 "sha256": _checksum(mj, blob["state"])}, p)  # fmt: skip
     old = StressSurrogate.load(p)
     assert old.plate_thickness == () and old.net_.thickness == ()
+    assert old.epoch_selection == "held_out"
     assert_allclose(old.predict(X), model.predict(X), rtol=0)
     assert "thickness_scale" not in model.net_.state_dict()
 
@@ -191,3 +192,29 @@ def test_config_plate_thickness_input():
     sc = _scenario({"plate_thickness_input": True}, deterioration__corrosion__faces=faces)
     with pytest.raises(ConfigError, match="plate_thickness_input = true: no plate corrodes"):
         SurrogateConfig.from_scenario(sc)
+
+
+def test_epoch_selection_fixed_runs_every_epoch(runs):
+    """ "fixed": the split network runs all ``epochs`` (no early stopping, whatever the
+    patience) and the refit runs ``epochs``; "held_out" keeps the best held-out epoch,
+    well before the end on this setting (see test_patience_stops_the_split_run)."""
+    kw = dict(hidden=(16,), epochs=200, learning_rate=3e-2, random_state=3, patience=10)
+    held = StressSurrogate(**kw).fit(runs)
+    fixed = StressSurrogate(**kw, epoch_selection="fixed").fit(runs)
+    assert held.best_epoch_ < 190 and held.history_[-1][0] < 200
+    assert fixed.best_epoch_ == 200 and fixed.history_[-1][0] == 200
+    # same seed: the held-out run (stopped early) is the fixed run's beginning
+    k = len(held.history_)
+    assert_allclose(np.array(fixed.history_[:k]), np.array(held.history_), rtol=1e-6)
+    with pytest.raises(InputError, match="epoch_selection must be"):
+        StressSurrogate(epoch_selection="best").fit(runs)
+
+
+def test_config_epoch_selection():
+    cfg = SurrogateConfig.from_scenario(_scenario({"epoch_selection": "fixed"}))
+    assert cfg.estimator_params(3.0)["epoch_selection"] == "fixed"
+    assert SurrogateConfig.from_scenario(_scenario({})).epoch_selection == "held_out"
+    with pytest.raises(ConfigError, match="epoch_selection must be"):
+        SurrogateConfig.from_scenario(_scenario({"epoch_selection": "last"}))
+    with pytest.raises(ConfigError, match="epoch_selection must be str"):
+        SurrogateConfig.from_scenario(_scenario({"epoch_selection": 1}))
