@@ -88,6 +88,11 @@ class MixtureNet(nn.Module):
         penetration column (µm; None: r = 1) and ``ratio`` the coefficients b_i of r(C).
     thickness : (t_0 mm, corroding faces) of the plate consumed first: the network also
         sees ln(t_0 - faces C) (mm; C from ``pen_col``, µm); empty: not.
+    spread_scale : hold a factor ``sd_scale`` (buffer, 1 while training) on the predicted
+        standard deviations of ln D_p, fitted to held-out runs after training; it widens
+        the predictive law of single runs (:meth:`forward`) but not E[D_p]
+        (:meth:`mean_damage` and ``damage_mean`` of :func:`mixture_moments` keep the
+        trained, aleatory spread; see :class:`surrogate.StressSurrogate`).
     """
 
     def __init__(
@@ -103,6 +108,7 @@ class MixtureNet(nn.Module):
         pen_col: int | None = None,
         ratio: tuple[float, ...] = (),
         thickness: tuple[float, ...] = (),
+        spread_scale: bool = False,
     ):
         super().__init__()
         self.n_levels = [int(k) for k in n_levels]
@@ -129,6 +135,9 @@ class MixtureNet(nn.Module):
                 raise ValueError("thickness needs (t_0, faces) and a continuous pen_col")
             # offset and scale of ln t over the training runs (set by the trainer)
             self.register_buffer("thickness_scale", torch.tensor([0.0, 1.0]))
+        self.spread_scale = bool(spread_scale)
+        if self.spread_scale:
+            self.register_buffer("sd_scale", torch.ones(()))
         width = (
             len(self._cont)
             + bool(self.thickness)
@@ -256,11 +265,16 @@ class MixtureNet(nn.Module):
         out = out.view(self.n_members, n, self.n_components, _N_PAR).permute(1, 0, 2, 3)
         ys, yo = self.y_scale, self.y_offset
         logw = torch.log_softmax(out[..., 0], dim=-1) - math.log(self.n_members)
+        sd_d = SIGMA_FLOOR[0] + ys[0] * nn.functional.softplus(out[..., 3] - 1.0)
+        p = {"sd_d_mean": sd_d} if self.spread_scale else {}
+        if self.spread_scale:
+            sd_d = sd_d * self.sd_scale
         return {
+            **p,
             "logw": logw,
             "mu_d": yo[0] + ys[0] * out[..., 1],
             "mu_n": yo[1] + ys[1] * out[..., 2],
-            "sd_d": SIGMA_FLOOR[0] + ys[0] * nn.functional.softplus(out[..., 3] - 1.0),
+            "sd_d": sd_d,
             "sd_n": SIGMA_FLOOR[1] + ys[1] * nn.functional.softplus(out[..., 4] - 1.0),
             "rho": 0.98 * torch.tanh(out[..., 5]),
         }
@@ -363,7 +377,8 @@ def mixture_log_prob(
 def mixture_moments(p: dict, m: float) -> dict[str, torch.Tensor]:
     """Closed-form moments of the mixture, each of shape (n,).
 
-    E[D_p] = sum_k w_k exp(mu_k + sigma_k^2/2) (lognormal components), likewise E[N_c];
+    E[D_p] = sum_k w_k exp(mu_k + sigma_k^2/2) (lognormal components), likewise E[N_c],
+    with the trained sigma_k (``sd_d_mean`` where the spread was recalibrated);
     ln S_re = (ln D_p - ln N_c) / m, so its mean and variance follow from the first two
     moments of (ln D_p, ln N_c).
     """
@@ -376,7 +391,8 @@ def mixture_moments(p: dict, m: float) -> dict[str, torch.Tensor]:
     vn = (w * (sd_n**2 + mu_n**2)).sum(1) - mn**2
     cov = (w * (rho * sd_d * sd_n + mu_d * mu_n)).sum(1) - md * mn
     vd, vn = vd.clamp_min(0), vn.clamp_min(0)
-    e_d = (w * torch.exp(mu_d + 0.5 * sd_d**2)).sum(1)
+    sd_e = p.get("sd_d_mean", p["sd_d"]).flatten(1)
+    e_d = (w * torch.exp(mu_d + 0.5 * sd_e**2)).sum(1)
     e_n = (w * torch.exp(mu_n + 0.5 * sd_n**2)).sum(1)
     vs = ((vd + vn - 2 * cov) / (m * m)).clamp_min(0)
     return {

@@ -96,7 +96,7 @@ def _check_warm_start(model, warm_start, version) -> None:
             f"warm_start was trained on physics model version {warm_start.model_version_}, "
             f"these runs are version {version}"
         )
-    for k in ("speed_harmonics", "frequency_ratio", "plate_thickness"):
+    for k in ("speed_harmonics", "frequency_ratio", "plate_thickness", "calibrate_spread"):
         if getattr(model, k) != getattr(warm_start, k):
             raise InputError(
                 f"warm_start has {k} = {getattr(warm_start, k)!r}, this model "
@@ -248,6 +248,7 @@ class TrainResult:
     holdout_points: tuple = ()  # keys of the held-out points
     trained_points: tuple = ()  # keys of every point the final network was trained on
     holdout_info: dict | None = None
+    spread_scale: float = 1.0  # the factor c of calibrate_spread
 
 
 def _new_net(model, data: TrainData, warm_start):
@@ -272,6 +273,8 @@ def _new_net(model, data: TrainData, warm_start):
             raise InputError(
                 "warm_start has another architecture (form, hidden, members or components)"
             ) from None
+        if net.spread_scale:  # trained with the aleatory spread; refitted after training
+            net.sd_scale.fill_(1.0)
         return net
     cont = [j for j, c in enumerate(data.names) if c not in data.levels]
     with torch.no_grad():
@@ -431,6 +434,7 @@ def _split_and_refit(model, data, warm_start, tensors, held, before, gen, bar):
         net.load_state_dict(best[2])
         best_epoch = best[1]
     holdout = _holdout_metrics(model, net, data, v)
+    scale = _fit_spread_scale(net, x[v], yd[v]) if model.calibrate_spread else 1.0
     used = data.keys if model.refit else data.keys[~held]
     if model.refit:
         net = _new_net(model, data, warm_start)
@@ -438,6 +442,14 @@ def _split_and_refit(model, data, warm_start, tensors, held, before, gen, bar):
             bar.total = bar.n + best_epoch
             bar.refresh()
         _run(model, net, x, yd, yn, best_epoch, gen, bar=bar)
+    info = _holdout_info(model, int(held.sum()), before, warm_start)
+    if model.calibrate_spread:
+        net.sd_scale.fill_(scale)
+        info["spread_scale"] = scale
+        info["spread_scale_note"] = (
+            "sigma of ln D_p scaled by spread_scale, fitted on these held-out points after "
+            "their metrics (which are of the unscaled split network)"
+        )
     return TrainResult(
         net,
         hist,
@@ -445,8 +457,33 @@ def _split_and_refit(model, data, warm_start, tensors, held, before, gen, bar):
         holdout,
         tuple(sorted(data.keys[held].tolist())),
         tuple(sorted(before | set(used.tolist()))),
-        _holdout_info(model, int(held.sum()), before, warm_start),
+        info,
+        scale,
     )
+
+
+def _fit_spread_scale(net, x, yd) -> float:
+    """The factor c on the network's sigma of ln D_p that maximises the held-out runs'
+    likelihood of ln D_p (bounded to [1/4, 4]); for one Gaussian component
+    c^2 = mean z^2 of the standardized residuals z = (y - mu) / sigma."""
+    import torch
+    from scipy.optimize import minimize_scalar
+
+    from ._net import mixture_log_prob
+
+    net.eval()
+    with torch.no_grad():
+        p = net(x)
+        if p["mu_d"].shape[1:] == (1, 1):
+            z = (yd.double() - p["mu_d"][:, 0, 0].double()) / p["sd_d"][:, 0, 0].double()
+            return float(torch.sqrt(torch.mean(z * z)).clamp(0.25, 4.0))
+
+        def nll(log_c: float) -> float:
+            q = {**p, "sd_d": p["sd_d"] * math.exp(log_c)}
+            return -float(mixture_log_prob(q, yd).double().mean())
+
+        r = minimize_scalar(nll, bounds=(math.log(0.25), math.log(4.0)), method="bounded")
+    return float(math.exp(r.x))
 
 
 def _holdout_metrics(model, net, data: TrainData, mask: np.ndarray) -> dict:

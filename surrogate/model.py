@@ -162,6 +162,18 @@ class StressSurrogate:
         held-out likelihood and the refit runs that many epochs; ``"fixed"``: every network
         runs exactly ``epochs`` (no early stopping, ``patience`` unused), the held-out
         points only measure.
+    calibrate_spread : after training, fit one factor c on the standard deviation of
+        ln D_p to the held-out design points (the one maximising their likelihood of
+        single runs; for the Gaussian form c^2 = mean z^2 of their standardized residuals)
+        and apply it to ``log_damage_std``, ``log_s_re_std``, ``sample``, ``predict_cdf`` and
+        ``score``: the trained spread is the road phase's alone, and single held-out runs
+        also scatter by the network's own error of the mean. E[D_p] (``predict``,
+        ``damage_mean``) keeps the trained spread: the mean error is not a per-passage
+        scatter (it is systematic at a state and of either sign, and the reliability stage
+        models it by its stress model error), so adding it to sigma^2 / 2 would bias
+        E[D_p] up (by about (c^2 - 1) sigma^2 / 2: +1 % at sigma 0.45, c 1.1). c is fitted
+        on the split network's held-out points and carried over to the refit network;
+        without held-out points c = 1.
 
     Attributes
     ----------
@@ -174,6 +186,7 @@ class StressSurrogate:
         design point the network was trained on, including a warm start's.
     holdout_points_ : tuple of str, keys of the held-out points of the last fit.
     n_extrapolated_ : int, rows outside the training box in the last prediction call.
+    spread_scale_ : float, the factor c of ``calibrate_spread`` (1.0 without it).
     net_ : the torch module; metrics_ : dict; history_ : list of (epoch, train, held-out NLL).
     """
 
@@ -197,6 +210,7 @@ class StressSurrogate:
         frequency_ratio: tuple[float, ...] = (),
         plate_thickness: tuple[float, ...] = (),
         epoch_selection: Literal["held_out", "fixed"] = "held_out",
+        calibrate_spread: bool = False,
     ):
         self.form = form
         self.hidden = tuple(hidden)
@@ -215,13 +229,14 @@ class StressSurrogate:
         self.frequency_ratio = tuple(frequency_ratio)
         self.plate_thickness = tuple(plate_thickness)
         self.epoch_selection = epoch_selection
+        self.calibrate_spread = calibrate_spread
 
     # -- parameters ------------------------------------------------------------------------
     def get_params(self) -> dict:
         keys = (
             "form hidden n_components n_members epochs patience batch_size learning_rate weight_decay "
             "validation_fraction refit m random_state speed_harmonics frequency_ratio "
-            "plate_thickness epoch_selection"
+            "plate_thickness epoch_selection calibrate_spread"
         ).split()
         return {k: getattr(self, k) for k in keys}
 
@@ -274,6 +289,8 @@ class StressSurrogate:
             opts["thickness"] = tuple(float(v) for v in self.plate_thickness)
         if opts:
             opts["pen_col"] = names.index("penetration_um")
+        if self.calibrate_spread:
+            opts["spread_scale"] = True
         return opts
 
     def mixture_shape(self) -> tuple[int, int]:
@@ -327,6 +344,7 @@ class StressSurrogate:
         self.history_ = res.history
         self.best_epoch_ = res.best_epoch
         self.trained_points_ = res.trained_points
+        self.spread_scale_ = res.spread_scale
         self.holdout_points_ = res.holdout_points
         self.fit_time_s_ = time.perf_counter() - t0
         hold = res.holdout_metrics or {}

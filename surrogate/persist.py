@@ -224,6 +224,7 @@ def load_model(cls, path, *, scenario=None, store=None):
     model.n_train_runs_ = meta["n_train_runs"]
     model.n_train_points_ = meta["n_train_points"]
     model.trained_points_ = tuple(meta.get("trained_points", ()))
+    model.spread_scale_ = float(getattr(net, "sd_scale", 1.0))
     model.holdout_points_ = tuple(meta.get("holdout_points", ()))
     model.best_epoch_ = meta["best_epoch"]
     model.fit_time_s_ = meta["fit_time_s"]

@@ -49,6 +49,8 @@ class SurrogateConfig:
     epoch_selection : ``"held_out"`` (the epoch of best held-out likelihood, with
         ``patience``) or ``"fixed"`` (``epochs`` for every network; see
         :class:`surrogate.StressSurrogate`).
+    calibrate_spread : fit one factor on the predicted spread of ln D_p to the held-out
+        points inside fit (see :class:`surrogate.StressSurrogate`).
     baselines : also fit the quadratic response surface and the GP and report them.
     gp_max_runs : runs the GP baseline uses at most (its cost grows as n^3).
     """
@@ -69,6 +71,7 @@ class SurrogateConfig:
     frequency_ratio: tuple[float, ...] = ()
     plate_thickness: tuple[float, ...] = ()
     epoch_selection: Literal["held_out", "fixed"] = "held_out"
+    calibrate_spread: bool = False
     validation_points: int = 32
     validation_replicates: int = 32
     validation_seed: int = 9021
@@ -171,6 +174,7 @@ class SurrogateConfig:
             "frequency_ratio": (list, str),
             "plate_thickness_input": (bool,),
             "epoch_selection": (str,),
+            "calibrate_spread": (bool,),
             "validation_points": (int,),
             "validation_replicates": (int,),
             "validation_seed": (int,),

@@ -218,3 +218,96 @@ def test_config_epoch_selection():
         SurrogateConfig.from_scenario(_scenario({"epoch_selection": "last"}))
     with pytest.raises(ConfigError, match="epoch_selection must be str"):
         SurrogateConfig.from_scenario(_scenario({"epoch_selection": 1}))
+
+
+@pytest.fixture(scope="module")
+def cal_model(runs):
+    return StressSurrogate(hidden=(16,), epochs=30, random_state=3, calibrate_spread=True).fit(runs)
+
+
+def _unscaled(m):
+    u = m.copy()
+    u.net_.sd_scale.fill_(1.0)
+    return u
+
+
+def test_spread_scale_is_the_held_out_rms_z(cal_model, runs):
+    """Gaussian form: c^2 is the mean z^2 of the held-out runs' standardized residuals
+    under the split network, i.e. the c that maximises their likelihood; a mixture's c
+    (found numerically) is the likelihood's optimum too."""
+    from surrogate._inputs import encode_inputs
+    from surrogate._net import mixture_log_prob
+    from surrogate._train import _fit_spread_scale, log_targets
+
+    m = _unscaled(cal_model)
+    x, _ = encode_inputs(runs[m.input_names_], m.input_names_, m.levels_)
+    yd = torch.from_numpy(log_targets(runs, 3.0)[0]).float()
+    with torch.no_grad():
+        p = m.net_(torch.from_numpy(x))
+    z = (yd - p["mu_d"][:, 0, 0]) / p["sd_d"][:, 0, 0]
+    c = _fit_spread_scale(m.net_, torch.from_numpy(x), yd)
+    assert c == pytest.approx(float(torch.sqrt(torch.mean(z.double() ** 2))), rel=1e-6)
+    assert cal_model.spread_scale_ == cal_model.metrics_["holdout_info"]["spread_scale"]
+    assert cal_model.spread_scale_ != 1.0
+    mix = StressSurrogate(hidden=(16,), epochs=20, form="mixture", calibrate_spread=True)
+    mix = _unscaled(mix.fit(runs))
+    xm = torch.from_numpy(x)
+    cm = _fit_spread_scale(mix.net_, xm, yd)
+    assert cm != pytest.approx(1.0, abs=0.03)
+    with torch.no_grad():
+        q = mix.net_(xm)
+
+        def nll(c):
+            return -float(mixture_log_prob({**q, "sd_d": q["sd_d"] * c}, yd).mean())
+
+    assert nll(cm) <= min(nll(cm * 1.03), nll(cm / 1.03))
+
+
+def test_spread_scale_widens_intervals_not_the_mean(cal_model, runs):
+    """c multiplies the spread of ln D_p in log_damage_std, sample and predict_cdf;
+    E[D_p] (predict, damage_mean) stays that of the trained spread."""
+    m, u = cal_model, _unscaled(cal_model)
+    c = m.spread_scale_
+    X = runs[m.input_names_].head(40)
+    a, b = m.predict_distribution(X), u.predict_distribution(X)
+    assert_allclose(a.log_damage_std, c * b.log_damage_std, rtol=1e-5)
+    assert_allclose(a.damage_mean, b.damage_mean, rtol=1e-6)
+    assert_allclose(a.damage_mean, m.predict(X), rtol=1e-5)
+    assert_allclose(a.log_damage_mean, b.log_damage_mean, rtol=1e-6)
+    y = a.log_damage_mean.to_numpy() + a.log_damage_std.to_numpy()
+    assert_allclose(m.predict_cdf(X, y), 0.8413, atol=1e-3)  # mu + 1 calibrated sigma
+    s = np.log(m.sample(X.head(2), np.random.default_rng(1), 20000))
+    assert_allclose(s.std(1), a.log_damage_std.head(2), rtol=0.02)  # 20,000 draws: 0.5 %
+
+
+def test_spread_scale_persists_and_defaults(cal_model, model, runs, tmp_path):
+    p = tmp_path / "c.pt"
+    cal_model.save(p)
+    back = StressSurrogate.load(p)
+    X = runs[cal_model.input_names_].head(9)
+    assert back.spread_scale_ == pytest.approx(cal_model.spread_scale_, rel=1e-7)
+    assert_allclose(
+        back.predict_distribution(X).log_damage_std,
+        cal_model.predict_distribution(X).log_damage_std,
+        rtol=0,
+    )
+    assert model.spread_scale_ == 1.0 and "sd_scale" not in model.net_.state_dict()
+    model.save(p)
+    assert StressSurrogate.load(p).spread_scale_ == 1.0
+    # no held-out points: nothing to fit c on
+    none = StressSurrogate(hidden=(16,), epochs=2, validation_fraction=0.0, calibrate_spread=True)
+    assert none.fit(runs).spread_scale_ == 1.0
+    # a warm start trains with the trained spread (c reset to 1) and fits c anew
+    warm = StressSurrogate(hidden=(16,), epochs=2, random_state=3, calibrate_spread=True)
+    warm.fit(runs, warm_start=cal_model)
+    assert cal_model.net_.sd_scale.item() == pytest.approx(cal_model.spread_scale_)
+    with pytest.raises(InputError, match="calibrate_spread"):
+        StressSurrogate(hidden=(16,), epochs=1).fit(runs, warm_start=cal_model)
+
+
+def test_config_calibrate_spread():
+    cfg = SurrogateConfig.from_scenario(_scenario({"calibrate_spread": True}))
+    assert cfg.estimator_params(3.0)["calibrate_spread"] is True
+    assert SurrogateConfig.from_scenario(_scenario({})).calibrate_spread is False
+    with pytest.raises(ConfigError, match="calibrate_spread must be bool"):
+        SurrogateConfig.from_scenario(_scenario({"calibrate_spread": 1}))
