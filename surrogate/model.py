@@ -82,9 +82,23 @@ speed-averaged states against 64 speeds x 32 physics replicates, one thread):
   0.01-0.06 before), which the network smooths: on average -4 to -6 % at lane 1,
   C = 5.5 mm (states 3 and 7 of the benchmark). The remaining web thickness
   ln(t_w0 - 2C) as an extra input removes it (RMS state error 3.3 % against 4.3 %, four
-  DOEs) but did not lower z^2 on R (lane 1 3.6 -> 4.1), so it is not the default. With
-  16,384 runs and that input all eight states passed the benchmark on both DOE pairs
-  tried (RMS 1.7 / 1.8 % against 1.9 / 3.0 % without it), z^2 on R 2.7-2.9 per lane.
+  8,192-run DOEs; z^2 on R not lower: lane 1 3.6 -> 4.1). With 16,384 runs (two DOE
+  pairs, 120 epochs, no early stopping) and that input the RMS state error is 1.7 / 1.8 %
+  against 1.9 / 3.0 % without it, z^2 on R 2.7 / 2.9 and 2.8 / 2.8; 8 of 8 states within
+  max(3 %, 2.5 SE) of the 32-replicate physics on one pair, 7 of 8 on the other (-3.7 % at
+  lane 1 on the roughest road, C = 5.5 mm, against 3 %); all 8 within the benchmark's own
+  4/8-replicate tolerance on both. That is the paper preset (``plate_thickness``, the
+  input of the plate consumed first, :func:`surrogate.surrogate_config.first_consumed_plate`).
+  ``epoch_selection = "fixed"`` (exactly 120 epochs, no choice on the held-out points):
+  RMS 1.9 / 1.8 %, z^2 2.7 / 2.6 and 2.7 / 2.7, the same within the scatter.
+* Single-run calibration (coverage of the 50 / 90 % intervals on R, 16,384 runs): 0.46-0.48 /
+  0.88-0.89 (lane 0), 0.45-0.46 / 0.88-0.89 (lane 1). The spread is not too narrow: the
+  likelihood-optimal factor on the held-out points is c = 1.015 / 1.018 on the two DOE
+  pairs (``calibrate_spread``, on in the paper preset: coverage +0.4 to +1.0 points, to
+  0.47-0.48 / 0.90 and 0.45-0.47 / 0.89-0.90; E[D_p] unchanged). What remains of the 50 %
+  interval's shortfall is likely the law's shape rather than its scale (not measured
+  apart): ln D_p is light-tailed (excess kurtosis -0.4 to -0.7), and a Gaussian of the
+  right variance holds less than half of such a law within +-0.674 sigma.
 """
 
 from __future__ import annotations

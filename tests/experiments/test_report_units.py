@@ -267,3 +267,24 @@ def test_paper_frequency_ratio_matches_the_modal_model():
         losses = {p: c_mm * 1e-3 * n for p, n in faces.items()}
         f = corroded_bridge(base, losses, min_thickness_m=s.min_thickness_m).modal.frequencies_hz[0]
         assert f / f0 == pytest.approx(1 + b1 * c_mm + b2 * c_mm**2, rel=0.005), c_mm
+
+
+def test_paper_preset_surrogate_sees_the_web_thickness():
+    # the paper preset (issue 9): the network sees ln of the remaining web thickness (the
+    # plate consumed first: 12 mm, two faces), 16,384 runs, 120 epochs with no early
+    # stopping; its [doe] penetration range stops at the web's allowance (5.5 mm per face,
+    # 1 mm left), where the feature is finite, so training can start
+    from surrogate.config import DoeConfig
+    from surrogate.surrogate_config import SurrogateConfig
+
+    sc = physics.load_scenario(CONFIGS / "paper.toml")
+    cfg = SurrogateConfig.from_scenario(sc)
+    assert cfg.plate_thickness == (12.0, 2.0)
+    assert (cfg.epochs, cfg.patience) == (120, 0)
+    doe = DoeConfig.from_scenario(sc)
+    assert doe.n_points * doe.replicates == 16384
+    t0, faces = cfg.plate_thickness
+    left = t0 - faces * doe.penetration_range_um[1] * 1e-3
+    assert left == pytest.approx(sc.deterioration.min_thickness_m * 1e3)
+    quick = SurrogateConfig.from_scenario(physics.load_scenario(CONFIGS / "quick.toml"))
+    assert quick.plate_thickness == ()  # the CI preset unchanged
