@@ -413,7 +413,9 @@ def _holdout_info(model, n_held: int, before: set, warm_start=None) -> dict:
         "held_out": not unknown,
         "n_points": int(n_held),
         "network": "split network (before the refit on every point)" if model.refit else "final",
-        "early_stopping": "the held-out likelihood chose the epoch: optimistic; the fresh "
+        "early_stopping": "none: every network ran the fixed epoch count"
+        if model.epoch_selection == "fixed"
+        else "the held-out likelihood chose the epoch: optimistic; the fresh "
         "validation DOE is the reference",
         "excluded": f"{len(before)} point(s) the warm-start model was trained on" if warm else "",
     }

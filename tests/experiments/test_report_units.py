@@ -280,7 +280,7 @@ def test_paper_preset_surrogate_sees_the_web_thickness():
     sc = physics.load_scenario(CONFIGS / "paper.toml")
     cfg = SurrogateConfig.from_scenario(sc)
     assert cfg.plate_thickness == (12.0, 2.0)
-    assert (cfg.epochs, cfg.patience) == (120, 0)
+    assert (cfg.epochs, cfg.patience, cfg.calibrate_spread) == (120, 0, True)
     doe = DoeConfig.from_scenario(sc)
     assert doe.n_points * doe.replicates == 16384
     t0, faces = cfg.plate_thickness

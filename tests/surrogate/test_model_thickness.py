@@ -203,6 +203,7 @@ def test_epoch_selection_fixed_runs_every_epoch(runs):
     fixed = StressSurrogate(**kw, epoch_selection="fixed").fit(runs)
     assert held.best_epoch_ < 190 and held.history_[-1][0] < 200
     assert fixed.best_epoch_ == 200 and fixed.history_[-1][0] == 200
+    assert fixed.metrics_["holdout_info"]["early_stopping"].startswith("none")
     # same seed: the held-out run (stopped early) is the fixed run's beginning
     k = len(held.history_)
     assert_allclose(np.array(fixed.history_[:k]), np.array(held.history_), rtol=1e-6)
