@@ -89,6 +89,10 @@ speed-averaged states against 64 speeds x 32 physics replicates, one thread):
   lane 1 on the roughest road, C = 5.5 mm, against 3 %); all 8 within the benchmark's own
   4/8-replicate tolerance on both. That is the paper preset (``plate_thickness``, the
   input of the plate consumed first, :func:`surrogate.surrogate_config.first_consumed_plate`).
+  The report's own 16,384-run DOE (one more design, the preset's seed): z^2 on R 2.3 /
+  3.5, RMS state error 2.8 %, 5 of 8 states within the tolerance (-3.6, +5.4 and -4.2 %
+  outside; its 8,192-run DOE: 2.9 / 3.7, 4.1 %, 4 of 8): the DOE's road-phase noise still
+  decides whether the target is met.
   ``epoch_selection = "fixed"`` (exactly 120 epochs, no choice on the held-out points):
   RMS 1.9 / 1.8 %, z^2 2.7 / 2.6 and 2.7 / 2.7, the same within the scatter.
 * Single-run calibration (coverage of the 50 / 90 % intervals on R, 16,384 runs): 0.46-0.48 /
