@@ -96,7 +96,7 @@ def _check_warm_start(model, warm_start, version) -> None:
             f"warm_start was trained on physics model version {warm_start.model_version_}, "
             f"these runs are version {version}"
         )
-    for k in ("speed_harmonics", "frequency_ratio"):
+    for k in ("speed_harmonics", "frequency_ratio", "plate_thickness", "calibrate_spread"):
         if getattr(model, k) != getattr(warm_start, k):
             raise InputError(
                 f"warm_start has {k} = {getattr(warm_start, k)!r}, this model "
@@ -162,20 +162,34 @@ def _bounds(df, names, levels, warm_start) -> dict:
 
 def _check_speed_features(model, bounds) -> None:
     """With ``speed_harmonics``: speeds > 0 (they enter as 1/v) and a frequency ratio
-    r(C) > 0 over the training box."""
-    if not int(model.speed_harmonics):
-        return
-    if bounds["speed_mps"][0] <= 0:
+    r(C) > 0 over the training box; with ``plate_thickness``, a remaining thickness > 0."""
+    if int(model.speed_harmonics) and bounds["speed_mps"][0] <= 0:
         raise InputError(
             f"speed_harmonics needs speeds > 0 (the speed enters as 1/v), got a minimum of "
             f"{bounds['speed_mps'][0]} m/s"
         )
+    _check_thickness_feature(model, bounds)
+    if not int(model.speed_harmonics):
+        return
     c = np.linspace(*bounds["penetration_um"], 101) * 1e-3
     r = 1.0 + sum(b * c ** (i + 1) for i, b in enumerate(model.frequency_ratio))
     if np.min(r) <= 0:
         raise InputError(
             f"frequency_ratio {tuple(model.frequency_ratio)} gives a frequency ratio <= 0 "
             f"inside the training box (penetration up to {bounds['penetration_um'][1]} µm)"
+        )
+
+
+def _check_thickness_feature(model, bounds) -> None:
+    """With ``plate_thickness``: the plate is not consumed anywhere in the training box."""
+    if not model.plate_thickness:
+        return
+    t0, faces = (float(v) for v in model.plate_thickness)
+    hi = float(bounds["penetration_um"][1])
+    if t0 - faces * hi * 1e-3 <= 0:
+        raise InputError(
+            f"plate_thickness {tuple(model.plate_thickness)}: the plate is consumed at "
+            f"penetration_um {hi:g} of the training runs (limit {t0 / faces * 1e3:g} µm)"
         )
 
 
@@ -234,6 +248,7 @@ class TrainResult:
     holdout_points: tuple = ()  # keys of the held-out points
     trained_points: tuple = ()  # keys of every point the final network was trained on
     holdout_info: dict | None = None
+    spread_scale: float = 1.0  # the factor c of calibrate_spread
 
 
 def _new_net(model, data: TrainData, warm_start):
@@ -258,6 +273,8 @@ def _new_net(model, data: TrainData, warm_start):
             raise InputError(
                 "warm_start has another architecture (form, hidden, members or components)"
             ) from None
+        if net.spread_scale:  # trained with the aleatory spread; refitted after training
+            net.sd_scale.fill_(1.0)
         return net
     cont = [j for j, c in enumerate(data.names) if c not in data.levels]
     with torch.no_grad():
@@ -271,6 +288,13 @@ def _new_net(model, data: TrainData, warm_start):
             theta = net.phase(torch.from_numpy(data.x))
             lo, hi = float(theta.min()), float(theta.max())
             net.phase_range.copy_(torch.tensor([lo, hi if hi > lo else lo + 1.0]))
+        if net.thickness:
+            t0, faces = net.thickness
+            lo, hi = (float(np.log(t0 - faces * 1e-3 * c)) for c in data.bounds["penetration_um"])
+            lo, hi = min(lo, hi), max(lo, hi)
+            net.thickness_scale.copy_(
+                torch.tensor([0.5 * (lo + hi), 0.5 * (hi - lo) if hi > lo else 1.0])
+            )
         net.y_offset.copy_(torch.tensor([data.y_d.mean(), data.y_n.mean()]))
         net.y_scale.copy_(torch.tensor([max(data.y_d.std(), 1e-6), max(data.y_n.std(), 1e-6)]))
     return net
@@ -304,7 +328,8 @@ def _run(model, net, x, yd, yn, epochs: int, gen, xv=None, ydv=None, ynv=None, b
     n = z.shape[0]
     bs = min(int(model.batch_size), n)
     every = max(1, epochs // 50)
-    patience = math.inf if model.patience is None else int(model.patience)
+    fixed = model.patience is None or model.epoch_selection == "fixed"
+    patience = math.inf if fixed else int(model.patience)
     best = (math.inf, epochs, None)
     hist = []
     for ep in range(1, epochs + 1):
@@ -388,23 +413,30 @@ def _holdout_info(model, n_held: int, before: set, warm_start=None) -> dict:
         "held_out": not unknown,
         "n_points": int(n_held),
         "network": "split network (before the refit on every point)" if model.refit else "final",
-        "early_stopping": "the held-out likelihood chose the epoch: optimistic; the fresh "
+        "early_stopping": "none: every network ran the fixed epoch count"
+        if model.epoch_selection == "fixed"
+        else "the held-out likelihood chose the epoch: optimistic; the fresh "
         "validation DOE is the reference",
         "excluded": f"{len(before)} point(s) the warm-start model was trained on" if warm else "",
     }
 
 
 def _split_and_refit(model, data, warm_start, tensors, held, before, gen, bar):
-    """Hold out the ``held`` points (never seen by ``warm_start``), early-stop, refit."""
+    """Hold out the ``held`` points (never seen by ``warm_start``), early-stop (unless
+    ``epoch_selection`` is "fixed"), refit."""
     x, yd, yn = tensors
     v = held[data.groups]
     tr = ~v
     epochs = int(model.epochs)
     net = _new_net(model, data, warm_start)
     best, hist = _run(model, net, x[tr], yd[tr], yn[tr], epochs, gen, x[v], yd[v], yn[v], bar)
-    net.load_state_dict(best[2])
-    best_epoch = best[1]
+    if model.epoch_selection == "fixed":  # the held-out points only measure
+        best_epoch = epochs
+    else:
+        net.load_state_dict(best[2])
+        best_epoch = best[1]
     holdout = _holdout_metrics(model, net, data, v)
+    scale = _fit_spread_scale(net, x[v], yd[v]) if model.calibrate_spread else 1.0
     used = data.keys if model.refit else data.keys[~held]
     if model.refit:
         net = _new_net(model, data, warm_start)
@@ -412,6 +444,14 @@ def _split_and_refit(model, data, warm_start, tensors, held, before, gen, bar):
             bar.total = bar.n + best_epoch
             bar.refresh()
         _run(model, net, x, yd, yn, best_epoch, gen, bar=bar)
+    info = _holdout_info(model, int(held.sum()), before, warm_start)
+    if model.calibrate_spread:
+        net.sd_scale.fill_(scale)
+        info["spread_scale"] = scale
+        info["spread_scale_note"] = (
+            "sigma of ln D_p scaled by spread_scale, fitted on these held-out points after "
+            "their metrics (which are of the unscaled split network)"
+        )
     return TrainResult(
         net,
         hist,
@@ -419,8 +459,33 @@ def _split_and_refit(model, data, warm_start, tensors, held, before, gen, bar):
         holdout,
         tuple(sorted(data.keys[held].tolist())),
         tuple(sorted(before | set(used.tolist()))),
-        _holdout_info(model, int(held.sum()), before, warm_start),
+        info,
+        scale,
     )
+
+
+def _fit_spread_scale(net, x, yd) -> float:
+    """The factor c on the network's sigma of ln D_p that maximises the held-out runs'
+    likelihood of ln D_p (bounded to [1/4, 4]); for one Gaussian component
+    c^2 = mean z^2 of the standardized residuals z = (y - mu) / sigma."""
+    import torch
+    from scipy.optimize import minimize_scalar
+
+    from ._net import mixture_log_prob
+
+    net.eval()
+    with torch.no_grad():
+        p = net(x)
+        if p["mu_d"].shape[1:] == (1, 1):
+            z = (yd.double() - p["mu_d"][:, 0, 0].double()) / p["sd_d"][:, 0, 0].double()
+            return float(torch.sqrt(torch.mean(z * z)).clamp(0.25, 4.0))
+
+        def nll(log_c: float) -> float:
+            q = {**p, "sd_d": p["sd_d"] * math.exp(log_c)}
+            return -float(mixture_log_prob(q, yd).double().mean())
+
+        r = minimize_scalar(nll, bounds=(math.log(0.25), math.log(4.0)), method="bounded")
+    return float(math.exp(r.x))
 
 
 def _holdout_metrics(model, net, data: TrainData, mask: np.ndarray) -> dict:

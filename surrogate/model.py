@@ -82,9 +82,27 @@ speed-averaged states against 64 speeds x 32 physics replicates, one thread):
   0.01-0.06 before), which the network smooths: on average -4 to -6 % at lane 1,
   C = 5.5 mm (states 3 and 7 of the benchmark). The remaining web thickness
   ln(t_w0 - 2C) as an extra input removes it (RMS state error 3.3 % against 4.3 %, four
-  DOEs) but did not lower z^2 on R (lane 1 3.6 -> 4.1), so it is not the default. With
-  16,384 runs and that input all eight states passed the benchmark on both DOE pairs
-  tried (RMS 1.7 / 1.8 % against 1.9 / 3.0 % without it), z^2 on R 2.7-2.9 per lane.
+  8,192-run DOEs; z^2 on R not lower: lane 1 3.6 -> 4.1). With 16,384 runs (two DOE
+  pairs, 120 epochs, no early stopping) and that input the RMS state error is 1.7 / 1.8 %
+  against 1.9 / 3.0 % without it, z^2 on R 2.7 / 2.9 and 2.8 / 2.8; 8 of 8 states within
+  max(3 %, 2.5 SE) of the 32-replicate physics on one pair, 7 of 8 on the other (-3.7 % at
+  lane 1 on the roughest road, C = 5.5 mm, against 3 %); all 8 within the benchmark's own
+  4/8-replicate tolerance on both. That is the paper preset (``plate_thickness``, the
+  input of the plate consumed first, :func:`surrogate.surrogate_config.first_consumed_plate`).
+  The report's own 16,384-run DOE (one more design, the preset's seed): z^2 on R 2.3 /
+  3.5, RMS state error 2.8 %, 5 of 8 states within the tolerance (-3.6, +5.4 and -4.2 %
+  outside; its 8,192-run DOE: 2.9 / 3.7, 4.1 %, 4 of 8): the DOE's road-phase noise still
+  decides whether the target is met.
+  ``epoch_selection = "fixed"`` (exactly 120 epochs, no choice on the held-out points):
+  RMS 1.9 / 1.8 %, z^2 2.7 / 2.6 and 2.7 / 2.7, the same within the scatter.
+* Single-run calibration (coverage of the 50 / 90 % intervals on R, 16,384 runs): 0.46-0.48 /
+  0.88-0.89 (lane 0), 0.45-0.46 / 0.88-0.89 (lane 1). The spread is not too narrow: the
+  likelihood-optimal factor on the held-out points is c = 1.015 / 1.018 on the two DOE
+  pairs (``calibrate_spread``, on in the paper preset: coverage +0.4 to +1.0 points, to
+  0.47-0.48 / 0.90 and 0.45-0.47 / 0.89-0.90; E[D_p] unchanged). What remains of the 50 %
+  interval's shortfall is likely the law's shape rather than its scale (not measured
+  apart): ln D_p is light-tailed (excess kurtosis -0.4 to -0.7), and a Gaussian of the
+  right variance holds less than half of such a law within +-0.674 sigma.
 """
 
 from __future__ import annotations
@@ -153,6 +171,27 @@ class StressSurrogate:
     frequency_ratio : coefficients (b_1, b_2, ...) of the first-mode frequency of the
         corroded bridge over the pristine one, r(C) = 1 + sum_i b_i (C / 1 mm)^i, C the
         corrosion penetration (empty: r = 1); only with ``speed_harmonics``.
+    plate_thickness : ``(t_0, faces)``, initial thickness (mm) and corroding faces of the
+        plate the corrosion consumes first (``[surrogate] plate_thickness_input``): the
+        network also sees ln(t_0 - faces C), the log of its remaining thickness (mm), C the
+        penetration per face; inputs at which that plate is consumed (t <= 0) are refused.
+        Empty: not (see :mod:`surrogate._net`).
+    epoch_selection : ``"held_out"``: the network on the split keeps its epoch of best
+        held-out likelihood and the refit runs that many epochs; ``"fixed"``: every network
+        runs exactly ``epochs`` (no early stopping, ``patience`` unused), the held-out
+        points only measure.
+    calibrate_spread : after training, fit one factor c on the standard deviation of
+        ln D_p to the held-out design points (the one maximising their likelihood of
+        single runs; for the Gaussian form c^2 = mean z^2 of their standardized residuals)
+        and apply it to ``log_damage_std``, ``log_s_re_std``, ``sample``, ``predict_cdf`` and
+        ``score``: the trained spread is the road phase's alone, and single held-out runs
+        also scatter by the network's own error of the mean. E[D_p] (``predict``,
+        ``damage_mean``) keeps the trained spread: the mean error is not a per-passage
+        scatter (it is systematic at a state and of either sign, and the reliability stage
+        models it by its stress model error), so adding it to sigma^2 / 2 would bias
+        E[D_p] up (by about (c^2 - 1) sigma^2 / 2: +1 % at sigma 0.45, c 1.1). c is fitted
+        on the split network's held-out points and carried over to the refit network;
+        without held-out points c = 1.
 
     Attributes
     ----------
@@ -165,6 +204,7 @@ class StressSurrogate:
         design point the network was trained on, including a warm start's.
     holdout_points_ : tuple of str, keys of the held-out points of the last fit.
     n_extrapolated_ : int, rows outside the training box in the last prediction call.
+    spread_scale_ : float, the factor c of ``calibrate_spread`` (1.0 without it).
     net_ : the torch module; metrics_ : dict; history_ : list of (epoch, train, held-out NLL).
     """
 
@@ -186,6 +226,9 @@ class StressSurrogate:
         random_state: int = 0,
         speed_harmonics: int = 0,
         frequency_ratio: tuple[float, ...] = (),
+        plate_thickness: tuple[float, ...] = (),
+        epoch_selection: Literal["held_out", "fixed"] = "held_out",
+        calibrate_spread: bool = False,
     ):
         self.form = form
         self.hidden = tuple(hidden)
@@ -202,12 +245,16 @@ class StressSurrogate:
         self.random_state = random_state
         self.speed_harmonics = speed_harmonics
         self.frequency_ratio = tuple(frequency_ratio)
+        self.plate_thickness = tuple(plate_thickness)
+        self.epoch_selection = epoch_selection
+        self.calibrate_spread = calibrate_spread
 
     # -- parameters ------------------------------------------------------------------------
     def get_params(self) -> dict:
         keys = (
             "form hidden n_components n_members epochs patience batch_size learning_rate weight_decay "
-            "validation_fraction refit m random_state speed_harmonics frequency_ratio"
+            "validation_fraction refit m random_state speed_harmonics frequency_ratio "
+            "plate_thickness epoch_selection calibrate_spread"
         ).split()
         return {k: getattr(self, k) for k in keys}
 
@@ -231,6 +278,15 @@ class StressSurrogate:
             raise InputError("frequency_ratio needs speed_harmonics > 0 (it sets their phase)")
         if not all(np.isfinite(float(b)) for b in self.frequency_ratio):
             raise InputError(f"frequency_ratio must be finite, got {self.frequency_ratio}")
+        t = self.plate_thickness
+        if t and not (len(t) == 2 and all(np.isfinite(float(v)) and float(v) > 0 for v in t)):
+            raise InputError(
+                f"plate_thickness must be (t_0 mm, faces), both > 0, or empty; got {t}"
+            )
+        if self.epoch_selection not in ("held_out", "fixed"):
+            raise InputError(
+                f"epoch_selection must be 'held_out' or 'fixed', got {self.epoch_selection!r}"
+            )
         if not (self.learning_rate > 0 and self.weight_decay >= 0 and self.m > 0):
             raise InputError(
                 f"need learning_rate > 0, weight_decay >= 0, m > 0; got {self.learning_rate}, "
@@ -238,15 +294,22 @@ class StressSurrogate:
             )
 
     def net_options(self, names: list[str]) -> dict:
-        """Keyword arguments of :class:`surrogate._net.MixtureNet` for the speed features."""
-        if not int(self.speed_harmonics):
-            return {}
-        return {
-            "harmonics": int(self.speed_harmonics),
-            "speed_col": names.index("speed_mps"),
-            "pen_col": names.index("penetration_um"),
-            "ratio": tuple(float(b) for b in self.frequency_ratio),
-        }
+        """Keyword arguments of :class:`surrogate._net.MixtureNet` for the speed and
+        thickness features."""
+        opts: dict = {}
+        if int(self.speed_harmonics):
+            opts.update(
+                harmonics=int(self.speed_harmonics),
+                speed_col=names.index("speed_mps"),
+                ratio=tuple(float(b) for b in self.frequency_ratio),
+            )
+        if self.plate_thickness:
+            opts["thickness"] = tuple(float(v) for v in self.plate_thickness)
+        if opts:
+            opts["pen_col"] = names.index("penetration_um")
+        if self.calibrate_spread:
+            opts["spread_scale"] = True
+        return opts
 
     def mixture_shape(self) -> tuple[int, int]:
         """(members, components) of the output mixture for this ``form``."""
@@ -299,6 +362,7 @@ class StressSurrogate:
         self.history_ = res.history
         self.best_epoch_ = res.best_epoch
         self.trained_points_ = res.trained_points
+        self.spread_scale_ = res.spread_scale
         self.holdout_points_ = res.holdout_points
         self.fit_time_s_ = time.perf_counter() - t0
         hold = res.holdout_metrics or {}
@@ -326,6 +390,7 @@ class StressSurrogate:
         if isinstance(X, torch.Tensor):
             check_tensor(X, self.input_names_, self.levels_)
             self._check_speeds(X.detach())
+            self._check_thickness(X.detach())
             self.n_extrapolated_ = check_box(
                 X.detach().cpu().numpy(),
                 self.input_names_,
@@ -336,6 +401,7 @@ class StressSurrogate:
             return X.to(torch.float32), True
         x, _ = encode_inputs(X, self.input_names_, self.levels_, strict=strict)
         self._check_speeds(x)
+        self._check_thickness(x)
         self.n_extrapolated_ = check_box(
             x, self.input_names_, self.bounds_, self.levels_, stacklevel=4
         )
@@ -354,6 +420,25 @@ class StressSurrogate:
             raise InputError(
                 f"{bad} input row(s) have speed_mps <= 0 (smallest {float(v.min()):g} m/s): "
                 f"this model's speed features (speed_harmonics) need speeds > 0"
+            )
+
+    def _check_thickness(self, x) -> None:
+        """With the plate-thickness feature: refuse inputs at which the plate is consumed
+        (remaining thickness t_0 - faces C <= 0, float32 as the network sees it), where
+        ln t has no value, as the physics refuses a consumed plate."""
+        t = getattr(self.net_, "thickness", ())
+        if not t:
+            return
+        j = self.net_.pen_col
+        c = np.asarray(x[:, j].cpu().numpy() if hasattr(x, "cpu") else x[:, j], np.float32)
+        rem = np.float32(1e3 * t[0]) - np.float32(t[1]) * c  # µm, as the network has it
+        bad = int(np.count_nonzero(~(rem > 0)))
+        if bad:
+            raise InputError(
+                f"{bad} input row(s) have penetration_um at which the corroding plate "
+                f"({t[0]:g} mm, {t[1]:g} face(s)) is consumed (largest {float(c.max()):g} µm, "
+                f"limit {t[0] / t[1] * 1e3:g} µm): this model's plate_thickness feature "
+                f"needs a remaining thickness > 0"
             )
 
     def _params(self, x):
