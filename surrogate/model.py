@@ -87,18 +87,21 @@ speed-averaged states against 64 speeds x 32 physics replicates, one thread):
   against 1.9 / 3.0 % without it, z^2 on R 2.7 / 2.9 and 2.8 / 2.8; 8 of 8 states within
   max(3 %, 2.5 SE) of the 32-replicate physics on one pair, 7 of 8 on the other (-3.7 % at
   lane 1 on the roughest road, C = 5.5 mm, against 3 %); all 8 within the benchmark's own
-  4/8-replicate tolerance on both. That is the paper preset (``plate_thickness``, the
-  input of the plate consumed first, :func:`surrogate.surrogate_config.first_consumed_plate`).
+  4/8-replicate tolerance on both (``plate_thickness_input``, the input of the plate
+  consumed first, :func:`surrogate.surrogate_config.first_consumed_plate`).
   The report's own 16,384-run DOE (one more design, the preset's seed): z^2 on R 2.3 /
   3.5, RMS state error 2.8 %, 5 of 8 states within the tolerance (-3.6, +5.4 and -4.2 %
   outside; its 8,192-run DOE: 2.9 / 3.7, 4.1 %, 4 of 8): the DOE's road-phase noise still
-  decides whether the target is met.
+  decides whether the target is met. Not adopted in the paper preset: it doubles the DOE,
+  and with that model the report's Chaboche life study had FORM retrying for minutes (a
+  cold report 423 -> 679 s under load, 358 s of it the Chaboche study, not investigated);
+  the paper preset keeps 8,192 runs without the input.
   ``epoch_selection = "fixed"`` (exactly 120 epochs, no choice on the held-out points):
   RMS 1.9 / 1.8 %, z^2 2.7 / 2.6 and 2.7 / 2.7, the same within the scatter.
 * Single-run calibration (coverage of the 50 / 90 % intervals on R, 16,384 runs): 0.46-0.48 /
   0.88-0.89 (lane 0), 0.45-0.46 / 0.88-0.89 (lane 1). The spread is not too narrow: the
   likelihood-optimal factor on the held-out points is c = 1.015 / 1.018 on the two DOE
-  pairs (``calibrate_spread``, on in the paper preset: coverage +0.4 to +1.0 points, to
+  pairs (``calibrate_spread``, off by default: coverage +0.4 to +1.0 points, to
   0.47-0.48 / 0.90 and 0.45-0.47 / 0.89-0.90; E[D_p] unchanged). What remains of the 50 %
   interval's shortfall is likely the law's shape rather than its scale (not measured
   apart): ln D_p is light-tailed (excess kurtosis -0.4 to -0.7), and a Gaussian of the

@@ -269,22 +269,23 @@ def test_paper_frequency_ratio_matches_the_modal_model():
         assert f / f0 == pytest.approx(1 + b1 * c_mm + b2 * c_mm**2, rel=0.005), c_mm
 
 
-def test_paper_preset_surrogate_sees_the_web_thickness():
-    # the paper preset (issue 9): the network sees ln of the remaining web thickness (the
-    # plate consumed first: 12 mm, two faces), 16,384 runs, 120 epochs with no early
-    # stopping; its [doe] penetration range stops at the web's allowance (5.5 mm per face,
-    # 1 mm left), where the feature is finite, so training can start
+def test_paper_preset_can_see_the_web_thickness():
+    # plate_thickness_input on the paper preset (issue 9; measured, not the default): the
+    # network would see ln of the remaining web thickness (the plate consumed first: 12 mm,
+    # two faces); the [doe] penetration range stops at the web's allowance (5.5 mm per
+    # face, 1 mm left), where the feature is finite, so training can start
+    import tomllib
+
     from surrogate.config import DoeConfig
     from surrogate.surrogate_config import SurrogateConfig
 
-    sc = physics.load_scenario(CONFIGS / "paper.toml")
+    raw = tomllib.loads((CONFIGS / "paper.toml").read_text())
+    assert SurrogateConfig.from_scenario(physics.scenario_from_mapping(raw)).plate_thickness == ()
+    raw["surrogate"]["plate_thickness_input"] = True
+    sc = physics.scenario_from_mapping(raw)
     cfg = SurrogateConfig.from_scenario(sc)
     assert cfg.plate_thickness == (12.0, 2.0)
-    assert (cfg.epochs, cfg.patience, cfg.calibrate_spread) == (120, 0, True)
     doe = DoeConfig.from_scenario(sc)
-    assert doe.n_points * doe.replicates == 16384
     t0, faces = cfg.plate_thickness
     left = t0 - faces * doe.penetration_range_um[1] * 1e-3
     assert left == pytest.approx(sc.deterioration.min_thickness_m * 1e3)
-    quick = SurrogateConfig.from_scenario(physics.load_scenario(CONFIGS / "quick.toml"))
-    assert quick.plate_thickness == ()  # the CI preset unchanged
