@@ -361,7 +361,11 @@ class SurrogateStress:
             pdist = self.model.predict_distribution(X)
         dm = pdist["damage_mean"].to_numpy(float).reshape(shape)
         nc = pdist["n_cycles"].to_numpy(float).reshape(shape)
-        s2 = pdist["log_damage_std"].to_numpy(float).reshape(shape) ** 2
+        # the trained (road-phase) spread: a calibrate_spread factor c widens the predictive
+        # intervals of single runs by the network's own mean error, which is not a scatter
+        # between passages (E[D_p] keeps the trained spread too; surrogate/model.py)
+        c = float(getattr(self.model, "spread_scale_", 1.0))
+        s2 = (pdist["log_damage_std"].to_numpy(float).reshape(shape) / c) ** 2
         # E[D^2] of a lognormal D_p: E[D]^2 exp(s^2)
         d2 = dm**2 * np.exp(s2)
         wq = q["w_speed"][:, None] * q["w_vehicle"][None, :]  # (ns, nv)

@@ -178,6 +178,11 @@ class StressSurrogate:
         plate the corrosion consumes first (``[surrogate] plate_thickness_input``): the
         network also sees ln(t_0 - faces C), the log of its remaining thickness (mm), C the
         penetration per face; inputs at which that plate is consumed (t <= 0) are refused.
+        Between the physics' minimum thickness (``[deterioration] min_thickness_m``, where
+        the DOE's penetration range ends) and t = 0 the model extrapolates (an
+        ExtrapolationWarning, as anywhere outside the training box), and the slope of the
+        ln t feature grows without bound as t -> 0; the reliability stage's stress table
+        stays inside the box and continues linearly beyond it.
         Empty: not (see :mod:`surrogate._net`).
     epoch_selection : ``"held_out"``: the network on the split keeps its epoch of best
         held-out likelihood and the refit runs that many epochs; ``"fixed"``: every network
@@ -289,6 +294,10 @@ class StressSurrogate:
         if self.epoch_selection not in ("held_out", "fixed"):
             raise InputError(
                 f"epoch_selection must be 'held_out' or 'fixed', got {self.epoch_selection!r}"
+            )
+        if not isinstance(self.calibrate_spread, (bool, np.bool_)):
+            raise InputError(
+                f"calibrate_spread must be True or False, got {self.calibrate_spread!r}"
             )
         if not (self.learning_rate > 0 and self.weight_decay >= 0 and self.m > 0):
             raise InputError(

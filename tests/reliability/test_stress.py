@@ -147,3 +147,22 @@ def test_surrogate_without_the_scenarios_vehicles_is_refused():
     model.bounds_["vehicle"] = ("hs20",)
     with pytest.raises(InputError, match="two_axle"):
         SurrogateStress(model, sc.traffic)
+
+
+def test_passage_scatter_uses_the_trained_spread_not_the_calibrated_one():
+    # a model with calibrate_spread reports c sigma as log_damage_std (intervals of single
+    # runs); the scatter between passages is the trained spread sigma alone
+    class Calibrated(AnalyticSurrogate):
+        spread_scale_ = 1.5
+
+        def predict_distribution(self, X):
+            out = super().predict_distribution(X)
+            out["log_damage_std"] *= self.spread_scale_
+            return out
+
+    sc = scenario()
+    plain = block_loads(sc, SurrogateStress(AnalyticSurrogate(), sc.traffic, speed_nodes=8))
+    cal = block_loads(sc, SurrogateStress(Calibrated(), sc.traffic, speed_nodes=8))
+    assert_allclose(cal.table.cv_passage, plain.table.cv_passage, rtol=1e-12)
+    assert_allclose(cal.table.log_d, plain.table.log_d, rtol=1e-12)
+    assert np.all(plain.table.cv_passage > 0.1)

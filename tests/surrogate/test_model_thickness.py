@@ -312,3 +312,41 @@ def test_config_calibrate_spread():
     assert SurrogateConfig.from_scenario(_scenario({})).calibrate_spread is False
     with pytest.raises(ConfigError, match="calibrate_spread must be bool"):
         SurrogateConfig.from_scenario(_scenario({"calibrate_spread": 1}))
+
+
+def test_spread_scale_is_fitted_on_the_held_out_points_and_used_everywhere(runs):
+    """With refit=False the saved network is the split network: c^2 is the mean z^2 of the
+    held-out design points' runs (not of the training rows); score and the tensor path use
+    the calibrated spread, the tensor path's E[D_p] the trained one, as the DataFrame's."""
+    from surrogate._train import log_targets, point_keys
+
+    m = StressSurrogate(
+        hidden=(16,), epochs=30, random_state=3, calibrate_spread=True, refit=False
+    ).fit(runs)
+    ok = runs[runs["status"] == "ok"] if "status" in runs else runs
+    groups, keys = point_keys(ok, m.input_names_)
+    held = np.isin(keys[groups], list(m.holdout_points_))
+    assert 0 < held.sum() < len(ok)
+    u = _unscaled(m)
+    d = u.predict_distribution(ok[m.input_names_])
+    yd = log_targets(ok, m.m_)[0]
+    z = (yd - d["log_damage_mean"].to_numpy()) / d["log_damage_std"].to_numpy()
+    assert m.spread_scale_ == pytest.approx(np.sqrt(np.mean(z[held] ** 2)), rel=1e-4)
+    assert m.spread_scale_ != pytest.approx(np.sqrt(np.mean(z[~held] ** 2)), rel=1e-2)
+    # score: the Gaussian log density of ln D_p with sigma c
+    a = m.predict_distribution(ok[m.input_names_])
+    mu, sd = a["log_damage_mean"].to_numpy(), a["log_damage_std"].to_numpy()
+    lp = -0.5 * ((yd - mu) / sd) ** 2 - np.log(sd) - 0.5 * np.log(2 * np.pi)
+    assert m.score(ok) == pytest.approx(lp.mean(), rel=1e-5)
+    assert m.score(ok) != pytest.approx(u.score(ok), rel=1e-4)
+    # the tensor path (with gradients) gives the DataFrame path's E[D_p], of the trained spread
+    X = ok[m.input_names_].head(20)
+    _, xt = _encoded(m, X)
+    xg = xt.clone().requires_grad_(True)
+    assert_allclose(m.predict(xg).detach().numpy(), m.predict(X), rtol=1e-5)
+    assert_allclose(m.predict(X), u.predict(X), rtol=1e-6)
+
+
+def test_calibrate_spread_must_be_a_bool(runs):
+    with pytest.raises(InputError, match="calibrate_spread must be True or False"):
+        StressSurrogate(calibrate_spread="yes").fit(runs)
