@@ -227,10 +227,13 @@ def _result(ev, joint, it, i, algorithm, wall):
 
 
 def _why(it, i, tol) -> str:
+    """Both convergence criteria at the last point (either can be the one not met)."""
     g, gn = float(it["g"][i]), float(it["grad_norm"][i])
     if gn == 0.0:
         return "the gradient vanished (a flat region of g)"
-    return f"|g|/|grad g|={abs(g) / gn:.3g}, tol={tol}"
+    u, alpha = it["u"][i], it["alpha"][i]
+    perp = float(np.linalg.norm(u - (alpha @ u) * alpha))
+    return f"|g|/|grad g|={abs(g) / gn:.3g}, |u - (alpha.u) alpha|={perp:.3g}, tol={tol}"
 
 
 def form(

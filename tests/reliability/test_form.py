@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 import warnings
 
 import numpy as np
@@ -199,3 +200,22 @@ def test_not_callable_and_not_joint():
         rel.form(3.0, case.joint)
     with pytest.raises(InputError, match="JointDistribution"):
         rel.form(case, {"a": rel.normal(0, 1)})
+
+
+def test_unconverged_message_names_the_criterion_not_met():
+    # design point on a kink: g = 3 - u1 + 0.5 |u2 - 0.1| has u* = (3, 0.1), where the
+    # normal flips between (1, -+0.5) / |.|, so u never becomes parallel to a normal
+    # (the Chaboche life blocks whose penetration sat on the stress table's end): the
+    # warning must give |u - (alpha.u) alpha| too; it gave only |g|/|grad g|, which can be
+    # below tol (1e-11 in the report) and read as a contradiction
+    joint = rel.JointDistribution({"x1": rel.normal(0.0, 1.0), "x2": rel.normal(0.0, 1.0)})
+
+    def g(x):  # autograd: one-sided gradients (central differences would straddle the kink)
+        return 3.0 - x[:, 0] + 0.5 * torch.abs(x[:, 1] - 0.1)
+
+    with pytest.warns(ConvergenceWarning, match=r"\|u - \(alpha.u\) alpha\|=(\S+), tol") as w:
+        res = rel.form(g, joint, u0=[0.0, 0.3], max_iter=30, gradient="autograd")
+    assert not res.converged
+    perp = float(re.search(r"alpha\|=(\S+), tol", str(w[0].message)).group(1))
+    a, u = res.extra["alpha"], res.design_point_u
+    assert perp == pytest.approx(np.linalg.norm(u - (a @ u) * a), rel=1e-2) and perp > 1e-6
