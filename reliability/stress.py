@@ -77,9 +77,9 @@ class PerTruckTable:
 
         Returns ``(d, n_cycles, n_outside)``: (n, n_blocks) arrays and the number of
         entries outside the grid. Outside the grid ``ln d`` continues linearly with the end
-        slope (C1; clamping it stalled FORM on the flat part) and N_c is held at its end
-        value (a linear continuation can turn negative); such entries are counted so that
-        the caller reports them.
+        slope (C1; clamping it stalled FORM on the flat part) and so does ``ln N_c`` (C1
+        and positive; :func:`_log_linear_beyond`); such entries are counted so that the
+        caller reports them.
         """
         g = self.pen_grid_um
         nb = pen_um.shape[-1]
@@ -112,9 +112,8 @@ class PerTruckTable:
             ld, ncs = self._splines(np)
         log_d = _hermite_eval(ld, r, k, pos - k)
         ncy = None
-        if cycles:  # N_c is held at the grid's ends (a linear continuation can turn negative)
-            pc = pos.clamp(0, g.size - 1) if is_t else np.clip(pos, 0, g.size - 1)
-            ncy = _hermite_eval(ncs, r, k, pc - k)
+        if cycles:
+            ncy = _log_linear_beyond(ncs, r, k, pos, g.size, is_t)
         return (torch.exp(log_d) if is_t else np.exp(log_d)), ncy, out
 
     def _splines(self, xp):
@@ -159,6 +158,32 @@ def _hermite_eval(coef, r, k, t):
     tc = t.clip(0, 1)
     cubic = c[..., 0] + tc * (c[..., 1] + tc * (c[..., 2] + tc * c[..., 3]))
     return cubic + (t - tc) * xp_where(t < 0, c[..., 4], c[..., 5])
+
+
+def _log_linear_beyond(coef, r, k, pos, n_grid: int, is_t: bool):
+    """N_c: the Hermite cubic inside the grid, ``ln N_c`` continued linearly beyond it.
+
+    The continuation ``N_e exp(s_e (t - t_e) / N_e)`` (``N_e, s_e`` the end value and
+    slope) matches value and slope at the end node, so g stays C1 there (holding N_c at
+    its end value put a kink into the Chaboche limit state, whose alpha depends on
+    S_eq = e (d / N_c)^(1/m): FORM's design point sat on the kink at the grid's end and
+    alternated between its two sides for max_iter iterations), and it stays positive
+    (a linear continuation can turn negative).
+    """
+    xp = _torch_module() if is_t else np
+    pc = pos.clamp(0, n_grid - 1) if is_t else np.clip(pos, 0, n_grid - 1)
+    inside = _hermite_eval(coef, r, k, pc - k)
+    flat, i = coef.reshape(-1, coef.shape[-1]), r * coef.shape[1] + k
+    c = flat[i] if not is_t else flat.index_select(0, i.reshape(-1)).reshape(*i.shape, -1)
+    slope = xp.where(pos < 0, c[..., 4], c[..., 5])
+    rate = slope / xp.where(inside > 0, inside, xp.ones_like(inside))
+    return inside * xp.exp(rate * (pos - pc))
+
+
+def _torch_module():
+    import torch
+
+    return torch
 
 
 def _torch_where():

@@ -105,11 +105,33 @@ def test_penetration_outside_the_box_is_extrapolated_and_counted():
     g = loads.table.pen_grid_um
     slope = (loads.table.log_d[0, -1] - loads.table.log_d[0, -2]) / (g[-1] - g[-2])
     assert_allclose(np.log(d[0, 0]), np.log(edge) + slope * 4000.0, rtol=1e-12)
-    # N_c is held at the grid's end values (a linear continuation may turn negative)
+    # ln N_c continues linearly with the end slope (positive, unlike a linear N_c)
     _, nc, _ = loads.table.evaluate(pen)
-    assert_allclose(nc[0, 0], loads.table.n_cycles[0, -1], rtol=1e-12)
-    assert_allclose(nc[1, 0], loads.table.n_cycles[0, 0], rtol=1e-12)
+    n_end, step = loads.table.n_cycles[0], g[1] - g[0]
+    for row, t, e, s in ((0, 4000.0 / step, -1, n_end[-1] - n_end[-2]), (1, -1.0 / step, 0,
+                         n_end[1] - n_end[0])):
+        assert_allclose(nc[row, 0], n_end[e] * np.exp(s / n_end[e] * t), rtol=1e-12)
+    assert np.all(nc > 0)
 
+
+def test_cycles_are_c1_at_the_grid_ends():
+    # a kink in N_c at the grid's end is a kink in the Chaboche limit state (alpha from
+    # S_eq = e (d / N_c)^(1/m)): FORM's design point sat on it and alternated for
+    # max_iter iterations. One-sided slopes across each end agree to O(h / step).
+    import torch
+
+    from reliability.stress import PerTruckTable
+
+    grid = np.linspace(0.0, 1000.0, 5)
+    nc = np.vstack([1.5 + grid / 1000.0, 2.5 - (grid / 1000.0) ** 2])  # rising, falling
+    tab = PerTruckTable(grid, np.zeros_like(nc), nc, np.zeros(2))
+    h = 1e-3  # um
+    for edge in (grid[0], grid[-1]):
+        c = [tab.evaluate(torch.full((1, 2), edge + d, dtype=torch.float64))[1] for d in (-h, 0, h)]
+        left, right = ((c[1] - c[0]) / h).numpy(), ((c[2] - c[1]) / h).numpy()
+        assert np.all(np.abs(left) > 1e-4)
+        assert_allclose(right, left, rtol=1e-4)
+        assert np.all(np.asarray(tab.evaluate(np.full((1, 2), edge + 1e5))[1]) > 0)
 
 def test_lognormal_source_damage_per_truck():
     s = LognormalStress(median_mpa=20.0, cov=0.3, cycles_per_truck=1.5, m=3.0)
