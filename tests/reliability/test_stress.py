@@ -108,8 +108,10 @@ def test_penetration_outside_the_box_is_extrapolated_and_counted():
     # ln N_c continues linearly with the end slope (positive, unlike a linear N_c)
     _, nc, _ = loads.table.evaluate(pen)
     n_end, step = loads.table.n_cycles[0], g[1] - g[0]
-    for row, t, e, s in ((0, 4000.0 / step, -1, n_end[-1] - n_end[-2]), (1, -1.0 / step, 0,
-                         n_end[1] - n_end[0])):
+    for row, t, e, s in (
+        (0, 4000.0 / step, -1, n_end[-1] - n_end[-2]),
+        (1, -1.0 / step, 0, n_end[1] - n_end[0]),
+    ):
         assert_allclose(nc[row, 0], n_end[e] * np.exp(s / n_end[e] * t), rtol=1e-12)
     assert np.all(nc > 0)
 
@@ -132,6 +134,7 @@ def test_cycles_are_c1_at_the_grid_ends():
         assert np.all(np.abs(left) > 1e-4)
         assert_allclose(right, left, rtol=1e-4)
         assert np.all(np.asarray(tab.evaluate(np.full((1, 2), edge + 1e5))[1]) > 0)
+
 
 def test_lognormal_source_damage_per_truck():
     s = LognormalStress(median_mpa=20.0, cov=0.3, cycles_per_truck=1.5, m=3.0)
