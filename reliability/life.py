@@ -156,19 +156,6 @@ def _mean_damage(ls: LifeLimitState, joint, rng, n: int = 2048) -> np.ndarray:
         return ls.damage(torch.as_tensor(x)).numpy().mean(axis=0)
 
 
-def _form(g, joint, u0):
-    """FORM warm-started at ``u0``; from the origin again if that does not converge."""
-    with warnings.catch_warnings(record=True) as w:
-        warnings.simplefilter("always", ConvergenceWarning)
-        res = form(g, joint, u0=u0)
-    if not res.converged and u0 is not None:
-        res = form(g, joint)
-    elif w:
-        for x in w:
-            warnings.warn(x.message, x.category, stacklevel=3)
-    return res
-
-
 @dataclass(frozen=True)
 class _Certain:
     """A mode decided without sampling (deterministic corrosion with a consumed plate)."""
@@ -203,24 +190,43 @@ def _method_at(g, joint, res, method, cfg, rng):
     return res
 
 
+def _why(r) -> str:
+    """Both FORM convergence criteria of an unconverged result."""
+    gn = float(r.extra["grad_norm_u"])
+    if gn == 0.0:
+        return "the gradient vanished"
+    a, u = r.extra["alpha"], r.design_point_u
+    perp = float(np.linalg.norm(u - (a @ u) * a))
+    ratio = abs(float(r.extra["g_design"])) / gn
+    return f"|g|/|grad g|={ratio:.3g}, |u - (alpha.u) alpha|={perp:.3g}"
+
+
 def _form_all(ls, joint, blocks, mode):
     """FORM of ``mode`` at every block of ``blocks``, in lock step from the origin (one
     batched call per iteration, :func:`form_batch`); a block that does not converge is
-    solved again alone, warm-started from the previous block's design point."""
+    solved again alone, warm-started from the previous block's design point when that one
+    converged. If that fails too (or there is no such start) the batch's result stands,
+    flagged converged=False: solving it again from the origin would repeat the batch's
+    iteration exactly (``form_batch`` runs each problem as :func:`form` does)."""
     with warnings.catch_warnings(record=True):
         warnings.simplefilter("always", ConvergenceWarning)
         res = form_batch(ls.for_blocks(blocks, mode), joint, len(blocks))
     for i, r in enumerate(res):
-        if not r.converged:
-            u0 = res[i - 1].design_point_u if i > 0 and res[i - 1].converged else None
-            res[i] = _form(ls.for_block(int(blocks[i]), mode), joint, u0)
-            if not res[i].converged and u0 is None:
-                warnings.warn(
-                    f"FORM ({mode} mode) did not converge at block {int(blocks[i])}; "
-                    "row flagged converged=False",
-                    ConvergenceWarning,
-                    stacklevel=4,
-                )
+        if r.converged:
+            continue
+        if i > 0 and res[i - 1].converged:
+            with warnings.catch_warnings(record=True):
+                warnings.simplefilter("always", ConvergenceWarning)
+                warm = form(ls.for_block(int(blocks[i]), mode), joint, u0=res[i - 1].design_point_u)
+            if warm.converged:
+                res[i] = warm
+                continue
+        warnings.warn(
+            f"FORM ({mode} mode) did not converge at block {int(blocks[i])} in {r.n_iter} "
+            f"iterations ({_why(r)}); row flagged converged=False",
+            ConvergenceWarning,
+            stacklevel=4,
+        )
     return res
 
 

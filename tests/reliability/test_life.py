@@ -241,3 +241,50 @@ def test_chaboche_far_out_point_is_a_failure_not_an_error():
     g = ls.g_fatigue(x, 10)
     assert torch.isfinite(g).all()
     assert g[0] > 0 > g[1]
+
+
+class _KinkedBlocks:
+    """Two 'blocks': 0 smooth (g = 3 - u1), 1 with its design point on a kink
+    (g = 3 - u1 + 0.5 |u2 - 0.1|, where FORM cannot meet the parallelism criterion)."""
+
+    @staticmethod
+    def _g(x, problems):
+        import torch
+
+        kink = 0.5 * torch.abs(x[:, 1] - 0.1)
+        return 3.0 - x[:, 0] + torch.where(torch.as_tensor(problems) == 1, kink, 0.0 * kink)
+
+    def for_blocks(self, blocks, mode):
+        from reliability.evaluation import TorchLimitState
+
+        return TorchLimitState(lambda x, problems: self._g(x, np.asarray(blocks)[problems]))
+
+    def for_block(self, k, mode="fatigue"):
+        from reliability.evaluation import TorchLimitState
+
+        return TorchLimitState(lambda x: self._g(x, np.full(x.shape[0], k)))
+
+
+def test_an_unconverged_block_is_not_solved_again_from_the_origin(monkeypatch):
+    # the batch already ran every block from the origin; solving a block that failed
+    # there once more from the origin repeated that iteration exactly (the Chaboche life
+    # study: 100 iterations x ~22 line-search trials per unconverged block, twice)
+    import reliability as rel
+    from physics.errors import ConvergenceWarning
+    from reliability import life
+
+    starts = []
+
+    def counting_form(g, joint, **kw):
+        starts.append(kw.get("u0"))
+        return rel.form(g, joint, **kw)
+
+    monkeypatch.setattr(life, "form", counting_form)
+    joint = rel.JointDistribution({"x1": rel.normal(0.0, 1.0), "x2": rel.normal(0.0, 1.0)})
+    with pytest.warns(ConvergenceWarning, match=r"at block 1 in 100 iterations .*alpha\|=") as w:
+        res = life._form_all(_KinkedBlocks(), joint, np.array([0, 1]), "fatigue")
+    assert res[0].converged and res[0].beta == pytest.approx(3.0, abs=1e-9)
+    assert not res[1].converged
+    assert len(starts) == 1 and starts[0] is not None  # the warm start only
+    assert_allclose(starts[0], res[0].design_point_u)
+    assert sum("did not converge" in str(x.message) for x in w) == 1
