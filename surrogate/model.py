@@ -94,8 +94,10 @@ speed-averaged states against 64 speeds x 32 physics replicates, one thread):
   outside; its 8,192-run DOE: 2.9 / 3.7, 4.1 %, 4 of 8): the DOE's road-phase noise still
   decides whether the target is met. Not adopted in the paper preset: it doubles the DOE,
   and with that model the report's Chaboche life study had FORM retrying for minutes (a
-  cold report 423 -> 679 s under load, 358 s of it the Chaboche study, not investigated);
-  the paper preset keeps 8,192 runs without the input.
+  cold report 423 -> 679 s under load, 358 s of it the Chaboche study; the cause, a kink
+  of N_c held at the stress table's end, and a retry that repeated the batch's work were
+  fixed afterwards in reliability/: 363 -> 10.7 s); the paper preset keeps 8,192 runs
+  without the input.
   ``epoch_selection = "fixed"`` (exactly 120 epochs, no choice on the held-out points):
   RMS 1.9 / 1.8 %, z^2 2.7 / 2.6 and 2.7 / 2.7, the same within the scatter.
 * Single-run calibration (coverage of the 50 / 90 % intervals on R, 16,384 runs): 0.46-0.48 /
