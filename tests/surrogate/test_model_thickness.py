@@ -350,3 +350,14 @@ def test_spread_scale_is_fitted_on_the_held_out_points_and_used_everywhere(runs)
 def test_calibrate_spread_must_be_a_bool(runs):
     with pytest.raises(InputError, match="calibrate_spread must be True or False"):
         StressSurrogate(calibrate_spread="yes").fit(runs)
+
+
+def test_epoch_selection_fixed_keeps_the_last_state_not_the_best(runs):
+    # same seed, every epoch run by both: "held_out" then loads its best epoch's state,
+    # "fixed" keeps the last one, so the two networks differ when the best came earlier
+    kw = dict(hidden=(16,), epochs=200, learning_rate=3e-2, random_state=3, refit=False)
+    held = StressSurrogate(**kw, patience=None).fit(runs)
+    fixed = StressSurrogate(**kw, epoch_selection="fixed").fit(runs)
+    assert held.best_epoch_ < 190
+    X = runs[held.input_names_].head(30)
+    assert not np.allclose(fixed.predict(X), held.predict(X), rtol=1e-4)
