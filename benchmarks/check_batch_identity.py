@@ -25,16 +25,7 @@ import numpy as np
 
 import physics
 
-COLUMNS = (
-    "s_re_mpa",
-    "n_cycles",
-    "peak_stress_mpa",
-    "static_peak_stress_mpa",
-    "daf",
-    "max_range_mpa",
-    "min_tyre_force_kn",
-    "lateral_y_m",
-)
+COLUMNS = (*physics.DETAIL_COLUMNS, "min_tyre_force_kn", "lateral_y_m")
 
 
 def default_batch(n: int = 256) -> dict:

@@ -16,6 +16,8 @@ from surrogate.runner import run_doe
 from surrogate.store import RunStore
 from surrogate.version import physics_model_version
 
+from ._checks import assert_first_layer_is_the_design
+
 
 def test_learned_state(model, runs):
     assert model.input_names_ == ["speed_mps", "log_phi_n0", "penetration_um", "vehicle", "lane"]
@@ -181,25 +183,27 @@ def test_training_design_path_equals_the_folded_path(model, runs):
         assert_allclose(a[k].numpy(), b[k].numpy(), rtol=1e-5, atol=1e-5)
 
 
-def _batched_against_one_pass(model, runs, rtol):
-    """The batch path in slices of 100 rows and the DataFrame path against one pass of
-    mean_damage on the runs three times over; returns (X, encoded tensor, reference)."""
+def _one_pass_and_batched(model, runs):
+    """On the runs three times over (576 rows): the inputs X, their encoded tensor, one
+    pass of mean_damage (the reference), the batch path in slices of 100 rows and the
+    DataFrame path's predictions."""
     from surrogate._inputs import encode_inputs
 
-    X = pd.concat([runs[model.input_names_]] * 3, ignore_index=True)  # 576 rows
+    X = pd.concat([runs[model.input_names_]] * 3, ignore_index=True)
     x, _ = encode_inputs(X, model.input_names_, model.levels_)
     xt = torch.from_numpy(x)
     with torch.no_grad():
         ref = model.net_.mean_damage(xt).numpy()
-    assert_allclose(model.net_.mean_damage_batched(xt, chunk=100).numpy(), ref, rtol=rtol)
-    assert_allclose(model.predict(X), ref, rtol=rtol)
-    return X, xt, ref
+        batched = model.net_.mean_damage_batched(xt, chunk=100).numpy()
+    return X, xt, ref, batched, model.predict(X)
 
 
 def test_batched_prediction_equals_one_pass(model, runs):
     """Slices of the batch path, the DataFrame and the no-grad tensor path agree with
     one pass of mean_damage; with grad mode on a tensor keeps its gradients."""
-    X, xt, ref = _batched_against_one_pass(model, runs, rtol=1e-6)
+    X, xt, ref, batched, frame = _one_pass_and_batched(model, runs)
+    assert_allclose(batched, ref, rtol=1e-6)
+    assert_allclose(frame, ref, rtol=1e-6)
     with torch.no_grad():
         t = model.predict(xt)
     assert not t.requires_grad and not t.is_inference()
@@ -301,14 +305,7 @@ def test_speed_harmonics_features(harmonic_model, runs):
     )  # fmt: skip
     z = net.design(xt)
     assert z.shape == (len(runs), 3 + 8 + 4)
-    assert_allclose(z.numpy(), f, atol=2e-5)
-    w, b = net.hidden[0].weight[0], net.hidden[0].bias[0, 0]
-    with torch.no_grad():
-        ref = torch.from_numpy(f).float() @ w + b
-        assert_allclose(net._first_layer(xt)[0].numpy(), ref.numpy(), atol=1e-4)
-        a, d = net(xt), net(z, design=True)
-    for key in a:
-        assert_allclose(a[key].numpy(), d[key].numpy(), rtol=1e-5, atol=1e-5)
+    assert_first_layer_is_the_design(net, xt, z, f)
 
 
 def test_speed_harmonics_roundtrip_and_checks(harmonic_model, model, runs, tmp_path):
@@ -379,4 +376,6 @@ def _tensor_at(t, v):
 
 def test_batched_prediction_with_harmonics_equals_one_pass(harmonic_model, runs):
     """The fast batch path applies the same speed features as mean_damage."""
-    _batched_against_one_pass(harmonic_model, runs, rtol=1e-5)
+    _, _, ref, batched, frame = _one_pass_and_batched(harmonic_model, runs)
+    assert_allclose(batched, ref, rtol=1e-5)
+    assert_allclose(frame, ref, rtol=1e-5)

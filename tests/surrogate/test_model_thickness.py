@@ -16,6 +16,8 @@ from physics.errors import ConfigError, ExtrapolationWarning, InputError
 from surrogate import StressSurrogate
 from surrogate.surrogate_config import SurrogateConfig, first_consumed_plate
 
+from ._checks import assert_first_layer_is_the_design
+
 QUICK = Path(__file__).resolve().parents[2] / "experiments" / "configs" / "quick.toml"
 WEB = (12.0, 2.0)  # the quick bridge's web: 12 mm, two corroding faces
 
@@ -51,15 +53,8 @@ def test_thickness_feature_is_ln_of_the_remaining_web(thick_model, runs):
     )  # fmt: skip
     z = net.design(xt)
     assert z.shape == (len(runs), 3 + 1 + 4)
-    assert_allclose(z.numpy(), f, atol=2e-5)
     assert z[:, 3].min() == pytest.approx(-1, abs=1e-5) and z[:, 3].max() <= 1 + 1e-5
-    w, b = net.hidden[0].weight[0], net.hidden[0].bias[0, 0]
-    with torch.no_grad():
-        ref = torch.from_numpy(f).float() @ w + b
-        assert_allclose(net._first_layer(xt)[0].numpy(), ref.numpy(), atol=1e-4)
-        a, d = net(xt), net(z, design=True)
-    for key in a:
-        assert_allclose(a[key].numpy(), d[key].numpy(), rtol=1e-5, atol=1e-5)
+    assert_first_layer_is_the_design(net, xt, z, f)
 
 
 def test_thickness_feature_in_every_prediction_path(thick_model, runs):
