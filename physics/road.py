@@ -186,13 +186,9 @@ class RoadProfile:
         """Both wheel tracks from the independent draws ``own`` (1 or 2 rows) and their
         slopes: left = draw 0, right = c draw 0 + sqrt(1 - c^2) draw 1; then the bumps."""
         c = self.coherence
-        s2 = np.sqrt(max(0.0, 1.0 - c * c))
-        r = np.stack([own[0], c * own[0] + s2 * own[-1]])
-        dr = np.stack([d_own[0], c * d_own[0] + s2 * d_own[-1]])
-        for b in self.bumps:
-            rb, db = b.elevation(x)
-            r += rb
-            dr += db
+        r = np.stack([own[0], _right_track(c, own[0], own[-1])])
+        dr = np.stack([d_own[0], _right_track(c, d_own[0], d_own[-1])])
+        _add_bumps(self.bumps, x, r, dr)
         return r, dr
 
     @property
@@ -371,10 +367,7 @@ def _realise(profiles, rngs, x_start_m, length_m, dx_m, out_r, out_dr, keep=Fals
         for f in futures:
             f.result()
     for i, p in enumerate(profiles):
-        for b in p.bumps:
-            rb, db = b.elevation(x)
-            r[i] += rb
-            dr[i] += db
+        _add_bumps(p.bumps, x, r[i], dr[i])
     band0 = (profiles[0].n_min, profiles[0].n_max)
     harmonics = (waves[band0][1], amps, thetas) if keep else None
     return x, r, dr, harmonics
@@ -404,11 +397,23 @@ def _fill(profiles, rows, k, n, shift, amps, thetas, n_fft, r, dr, *, workers: i
     # c = 1, s2 = 0 (a single draw): c x + s2 x is x, bit for bit
     r[at, 1], dr[at, 1] = own[: len(rows)], d_own[: len(rows)]
     for m, i in enumerate(second):
-        c = profiles[i].coherence
-        s2 = np.sqrt(max(0.0, 1.0 - c * c))
-        o = rows.index(i)
-        r[i, 1] = c * own[o] + s2 * own[len(rows) + m]
-        dr[i, 1] = c * d_own[o] + s2 * d_own[len(rows) + m]
+        c, o = profiles[i].coherence, rows.index(i)
+        r[i, 1] = _right_track(c, own[o], own[len(rows) + m])
+        dr[i, 1] = _right_track(c, d_own[o], d_own[len(rows) + m])
+
+
+def _right_track(c: float, first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """The right track of coherence ``c`` with the left one: ``c first + sqrt(1 - c^2)
+    second`` (``second`` an independent draw of the same PSD)."""
+    return c * first + np.sqrt(max(0.0, 1.0 - c * c)) * second
+
+
+def _add_bumps(bumps, x: np.ndarray, r: np.ndarray, dr: np.ndarray) -> None:
+    """Add the bumps' elevation and slope at ``x`` to both tracks ``r``, ``dr`` (2, n)."""
+    for b in bumps:
+        rb, db = b.elevation(x)
+        r += rb
+        dr += db
 
 
 @dataclass(frozen=True, eq=False)
