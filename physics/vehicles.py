@@ -115,8 +115,14 @@ class VehicleModel:
         """DOFs at static equilibrium when the wheels stand on the given elevations (n_wheels,)."""
         if self.n_dof == 0:
             return np.zeros(0)
-        rhs = self.wheel_map.T @ (self.tyre_stiffness * np.asarray(road_elevation_m, float))
-        return np.linalg.solve(self.rigid_ground_stiffness(), rhs)
+        return np.linalg.solve(
+            self.rigid_ground_stiffness(), self.equilibrium_rhs(road_elevation_m)
+        )
+
+    def equilibrium_rhs(self, road_elevation_m: np.ndarray) -> np.ndarray:
+        """Right-hand side of :meth:`equilibrium_on`: the tyre forces of wheels lifted by the
+        given elevations (n_wheels,) on the DOFs, ``T^T (k_t r)``."""
+        return self.wheel_map.T @ (self.tyre_stiffness * np.asarray(road_elevation_m, float))
 
 
 class _Builder:

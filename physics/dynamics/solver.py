@@ -337,36 +337,6 @@ def _check_kinds(bridge, vehs: list, rds: list) -> None:
             raise InputError(f"road must be a physics.RoadProfile, got {type(r).__name__}")
 
 
-def _key(x) -> tuple:
-    """``(type, x)``, a key of equal values (1, 1.0 and True stay apart); an unhashable
-    value is keyed by its id."""
-    try:
-        hash(x)
-    except TypeError:
-        return (type(x), id(x))
-    return (type(x), x)
-
-
-def _distinct(values: list) -> list:
-    """The distinct entries of ``values``, in the order they first appear."""
-    out: dict[tuple, object] = {}
-    for v in values:
-        out.setdefault(_key(v), v)
-    return list(out.values())
-
-
-def _finite_list(name: str, values: list) -> list[float]:
-    """``[finite(name, v) for v in values]``, checking each distinct value once."""
-    out: dict[tuple, float] = {}
-    res = []
-    for v in values:
-        key = _key(v)
-        if key not in out:
-            out[key] = finite(name, v)
-        res.append(out[key])
-    return res
-
-
 def _rngs(rng, rds: list, n: int) -> list:
     if isinstance(rng, np.random.Generator):
         return rng.spawn(n)
@@ -517,9 +487,11 @@ def prepare_batch(
     rds = _as_list(roads, n, "roads")
     _check_kinds(bridge, vehs, rds)
     lanes = _as_list(lane, n, "lane")
-    offs = _finite_list("lateral_offset_m", _as_list(lateral_offset_m, n, "lateral_offset_m"))
+    offs = [
+        finite("lateral_offset_m", o) for o in _as_list(lateral_offset_m, n, "lateral_offset_m")
+    ]
     centres = bridge.lane_centres_m()
-    for ln in _distinct(lanes):  # the first bad lane is named, as one by one
+    for ln in lanes:
         index("lane", ln, len(centres))
     rngs = _rngs(rng, rds, n)
     # each crossing gets its own step (from its own vehicle when automatic), so a crossing
@@ -797,9 +769,9 @@ def _start_equilibria(
     """Vehicle DOFs (len(idx), n_dof) at rest on each road ``r`` (len(idx), 2, len(x)) at ``x0``.
 
     The road under each wheel comes from np.interp point by point (one call a track), the
-    right-hand side and the solve are those of ``VehicleModel.equilibrium_on``, a crossing
-    at a time; the rigid-ground stiffness is formed once per vehicle and the solves run as
-    one stacked call (LAPACK gesv on each, the same numbers as one by one).
+    right-hand side is ``VehicleModel.equilibrium_rhs``, a crossing at a time; the
+    rigid-ground stiffness is formed once per vehicle and the solves run as one stacked call
+    (LAPACK gesv on each, the same numbers as ``equilibrium_on`` one by one).
     """
     v0 = prep.vehicles[idx[0]]
     rhs = np.empty((len(idx), v0.n_dof))
@@ -817,7 +789,7 @@ def _start_equilibria(
         r_start = np.empty(v.n_wheels)
         for trk, on, xs_on in wheels[key]:
             r_start[on] = np.interp(xs_on, x, r[k, trk])
-        rhs[k] = v.wheel_map.T @ (v.tyre_stiffness * r_start)
+        rhs[k] = v.equilibrium_rhs(r_start)
         stiff[k] = per_vehicle[id(v)]
     return np.linalg.solve(stiff, rhs[:, :, None])[:, :, 0]
 
