@@ -13,8 +13,10 @@ imported, so the kernels still compile and are cached.
 numba (``NUMBA_SLP_VECTORIZE=1``; numba leaves it off by default), unless the user set that
 variable: the RK4 kernel holds four crossings as four-element tuples and relies on it to
 turn their arithmetic into SIMD instructions (``physics/dynamics/_kernel.py``). It changes
-no result: without fast-math flags LLVM neither contracts nor reorders floating-point
-operations, and a vector lane computes exactly what the scalar operation would.
+no result: LLVM does not reorder floating-point operations without the ``reassoc``
+fast-math flag (the kernel's only flag is ``contract``, which fuses a product and a sum into
+one FMA with or without SLP), and a vector lane computes exactly what the scalar operation
+would.
 """
 
 from __future__ import annotations

@@ -26,11 +26,18 @@ forces from the relative displacement and velocity, clips them at zero
 ``M^-1 K``, ``M^-1 C``, ``M^-1 T^T`` and ``T`` are applied through their
 non-zero pattern (the union over the group's lanes), a row at a time with the
 row's sum held in registers, its terms in the order of the dense sweeps.
+While the bridge is at rest and no wheel has reached the span in any lane of a
+group (the approach, about half the steps), its rows of the stages and the update
+are skipped: they would stay exact zeros.
 Results agree with the one-crossing-per-iteration kernel this replaced (issue
-12; ``benchmarks/_baseline_kernel.py``) to round-off: the Horner form and
-stage 4's time ``(n + 1) dt`` instead of ``n dt + dt`` change the last bits.
-No fast-math flags: no contraction into FMA, no reassociation. All arrays are
-float64; shapes are documented in :func:`integrate`.
+12; ``benchmarks/_baseline_kernel.py``) to round-off: the Horner form,
+stage 4's time ``(n + 1) dt`` instead of ``n dt + dt`` and fused multiply-adds
+change the last bits. The one fast-math flag of the step loop is ``contract``:
+LLVM may fuse a product and a sum into one FMA instruction (one rounding instead
+of two; 1.07x the integration throughput on this machine). There is no
+reassociation, so every sum keeps its order and a crossing gives the same bits in
+any batch on one machine; a CPU without FMA gives other last bits. All arrays
+are float64; shapes are documented in :func:`integrate`.
 """
 
 from __future__ import annotations
@@ -382,7 +389,7 @@ def integrate(
         )  # fmt: skip
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath={"contract"})
 def _integrate_group(
     lanes, n_real, dts, n_steps, record_every, omega, zeta, blocks, line_of, le, span,
     smodal, minv_k, minv_c, minv_tt, tmap, kt, ct, ps, wx, track, speed, x0, y0, rg, drg,
@@ -437,8 +444,8 @@ def _integrate_group(
     anyon = np.zeros(3 * nw, np.int8)
     was_on = np.zeros((3 * nw, LANES), np.int8)
     ts = np.empty(LANES)
-    yt = np.empty((ny, LANES))
-    kk = np.empty((4 * ny, LANES))
+    yt = np.zeros((ny, LANES))
+    kk = np.zeros((4 * ny, LANES))
     pw = np.zeros((nw, LANES))
     sig = np.zeros((nd, LANES))
     dpw = np.zeros((nw, LANES))  # P - P_s
@@ -462,6 +469,15 @@ def _integrate_group(
             wxl[i, ln] = wx[b, i]
             trkl[i, ln] = 2 * b + track[b, i]
             blk0[i, ln] = line_of[b, i] * n_el * N_ROWS
+    # The bridge at rest with no wheel on the span (the approach) stays exactly at rest: its
+    # rows of the stages and the update are skipped until a wheel reaches the span in some
+    # lane (``live``); they stay the zeros the skipped arithmetic would give (y, and the
+    # records, bit for bit; kk up to the sign of a zero, which no sum can see).
+    live = False
+    for j in range(2 * nm):
+        for ln in range(LANES):
+            if y[j, ln] != 0.0:
+                live = True
     fc = 0
     n_grid = rflat.shape[1]
     inv_gdx = 1.0 / gdx
@@ -538,29 +554,34 @@ def _integrate_group(
                             for k in range(nm):
                                 vdpsi[w * nm + k, ln] = 0.0
                         # phase: road
+                if not live:
+                    for i in range(nw):
+                        if anyon[sl * nw + i] != 0:
+                            live = True
             # phase: stage
+            j0 = 0 if live else 2 * nm  # the bridge's rows, or only the vehicle's
             if st == 0:
                 slot = fc
-                for j in range(ny):
+                for j in range(j0, ny):
                     _st(yt, j, _ld(y, j))
             elif st == 3:
                 slot = fn
-                for j in range(ny):
+                for j in range(j0, ny):
                     _st(yt, j, _add(_ld(y, j), _mul(dt, _ld(kk, 2 * ny + j))))
             else:
                 slot = 2
-                for j in range(ny):
+                for j in range(j0, ny):
                     _st(yt, j, _add(_ld(y, j), _mul(hdt, _ld(kk, (st - 1) * ny + j))))
             o = st * ny  # this stage's rows of kk
             srec = rec and st == 0
             # phase: modal
             # bridge: modal damping and stiffness
-            for k in range(nm):
+            for k in range(nm if live else 0):
                 q = _ld(yt, k)
                 qd = _ld(yt, nm + k)
                 _st(kk, o + k, qd)
                 _st(kk, o + nm + k, _sub(_smul(-c2[k], qd), _smul(om2[k], q)))
-            if srec:
+            if srec and live:
                 for d in range(nd):
                     s = zero
                     for k in range(nm):
@@ -642,7 +663,7 @@ def _integrate_group(
         if n == nmax:
             break
         # phase: update
-        for j in range(ny):
+        for j in range(2 * nm if not live else 0, ny):
             k14 = _add(
                 _add(
                     _add(_ld(kk, j), _smul(2.0, _ld(kk, ny + j))), _smul(2.0, _ld(kk, 2 * ny + j))

@@ -6,10 +6,11 @@ crossing per thread, shape functions at every stage, dense vehicle matrices; its
 HS20 and two-axle trucks and a moving force, both lanes, lateral offsets, a bump that
 lifts tyres off. The current kernel sums in the same order, but evaluates the line
 functions by Horner's scheme, the road cell and element coordinate by multiplication with
-the inverse spacing, and stage 4 at ``(n + 1) dt`` instead of ``n dt + dt``: measured
-differences on this set are 4.7e-15 (stress), 1.1e-14 (tyre force) and 3.6e-15 (modal) of
-each history's peak, and up to 3.5e-14 / 1.6e-13 where tyres lift off (a review's batch of
-256 varied crossings). The tolerance, 1e-12 of the peak, leaves room for another CPU or libm while
+the inverse spacing, stage 4 at ``(n + 1) dt`` instead of ``n dt + dt``, and lets LLVM fuse
+products and sums into FMA instructions: measured differences on this set are 5.7e-15
+(stress), 6.8e-14 (tyre force) and 5.8e-15 (modal) of each history's peak (before the FMA:
+4.7e-15, 1.1e-14, 3.6e-15), and up to 3.5e-14 / 1.6e-13 where tyres lift off (a review's
+batch of 256 varied crossings, before the FMA). The tolerance, 1e-12 of the peak, leaves room for another CPU or libm while
 any change to a term of the equations moves the histories by 1e-6 or more.
 """
 
@@ -121,3 +122,37 @@ def test_interrupt_flag_stops_the_kernel_and_the_solver_raises(paper_bridge, hs2
         physics.dynamics.clear_kernel_interrupt()
     c = physics.simulate(paper_bridge, hs20, road, 20.0)
     assert np.abs(c.stress).max() > 1.0  # runs again once cleared
+
+
+def test_a_bridge_moving_before_the_truck_arrives_vibrates_freely(paper_bridge, hs20):
+    """The kernel skips the bridge's equations while it is at rest with no wheel on the
+    span; a bridge already moving at the start must not be skipped: over the approach its
+    first mode follows the closed-form damped free vibration (RK4's phase error, about
+    (omega dt)^5 / 120 a step, reaches about 1.3e-6 of the amplitude over the approach;
+    1e-5 leaves room, while a skipped bridge would stay at zero)."""
+    from physics.dynamics import _kernel, solver
+
+    q0 = 0.1  # mass-normalised mode: about 1.3 MPa at the detail
+    seen = {}
+
+    def moving(*a):
+        a = list(a)
+        a[21] = a[21].copy()
+        a[21][:, 0] = q0  # y0: first modal displacement
+        _kernel.integrate(*a)
+        seen.update(dt=float(a[0][0]), rec=int(a[2]), smodal=a[9], stress=a[26][0, :, 0].copy())
+
+    orig = solver._integrator
+    solver._integrator = lambda opts: moving
+    try:
+        physics.simulate(paper_bridge, hs20, physics.RoadProfile.flat(), 20.0)
+    finally:
+        solver._integrator = orig
+    w, z = paper_bridge.modal.omega[0], paper_bridge.modal.zeta[0]
+    t = np.arange(seen["stress"].size) * seen["rec"] * seen["dt"]
+    before = t < 2.4  # the front axle reaches the span at 50 m / 20 m/s = 2.5 s
+    wd = w * np.sqrt(1 - z * z)
+    q = q0 * np.exp(-z * w * t) * (np.cos(wd * t) + z / np.sqrt(1 - z * z) * np.sin(wd * t))
+    want = seen["smodal"][0, 0] * q[before]
+    assert np.abs(want).max() > 0.1
+    assert_allclose(seen["stress"][before], want, rtol=0, atol=1e-5 * np.abs(want).max())
