@@ -13,9 +13,9 @@ imported, so the kernels still compile and are cached.
 numba (``NUMBA_SLP_VECTORIZE=1``; numba leaves it off by default), unless the user set that
 variable: the RK4 kernel holds four crossings as four-element tuples and relies on it to
 turn their arithmetic into SIMD instructions (``physics/dynamics/_kernel.py``). It changes
-no result: LLVM does not reorder floating-point operations without the ``reassoc``
-fast-math flag (the kernel's only flag is ``contract``, which fuses a product and a sum into
-one FMA with or without SLP), and a vector lane computes exactly what the scalar operation
+no result: without fast-math flags LLVM neither contracts nor reorders floating-point
+operations (the kernel's fused multiply-adds are explicit ``llvm.fma`` calls, the same in a
+vector lane as in scalar code), and a vector lane computes exactly what the scalar operation
 would.
 """
 

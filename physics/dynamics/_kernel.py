@@ -32,18 +32,23 @@ are skipped: they would stay exact zeros.
 Results agree with the one-crossing-per-iteration kernel this replaced (issue
 12; ``benchmarks/_baseline_kernel.py``) to round-off: the Horner form,
 stage 4's time ``(n + 1) dt`` instead of ``n dt + dt`` and fused multiply-adds
-change the last bits. The one fast-math flag of the step loop is ``contract``:
-LLVM may fuse a product and a sum into one FMA instruction (one rounding instead
-of two; 1.07x the integration throughput on this machine). There is no
-reassociation, so every sum keeps its order and a crossing gives the same bits in
-any batch on one machine; a CPU without FMA gives other last bits. All arrays
-are float64; shapes are documented in :func:`integrate`.
+change the last bits. The products and sums of the step loop are fused
+multiply-adds written out (:func:`_fma1`, LLVM's ``llvm.fma``: one rounding
+instead of two, one instruction where the CPU has FMA, a correctly rounded
+library call, much slower, where it has not: the same bits on every CPU). There are no
+fast-math flags: LLVM neither fuses nor reorders anything else, every sum keeps
+its order, and a lane computes what the crossing alone would (numba's
+``fastmath={"contract"}`` instead fused some lanes' operations and not others':
+a crossing in a batch then differed from itself alone in the last bit). All
+arrays are float64; shapes are documented in :func:`integrate`.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from llvmlite import ir
+from numba import njit, prange, types
+from numba.extending import intrinsic
 
 __all__ = ["integrate", "element_blocks", "element_polynomials", "LANES", "ABORT_EVERY", "N_ROWS"]
 
@@ -154,8 +159,8 @@ def _road(rflat, dflat, row, wts):
     j, a0, a1, a2, a3, c0, c1, c2, c3 = wts
     r0, r1 = rflat[row, j], rflat[row, j + 1]
     d0, d1 = dflat[row, j], dflat[row, j + 1]
-    r = a0 * r0 + a1 * d0 + a2 * r1 + a3 * d1
-    dr = (c0 * r0 + c1 * r1) + (c2 * d0 + c3 * d1)
+    r = _fma1(a3, d1, _fma1(a2, r1, _fma1(a1, d0, a0 * r0)))
+    dr = _fma1(c1, r1, c0 * r0) + _fma1(c3, d1, c2 * d0)
     return r, dr
 
 
@@ -226,6 +231,65 @@ def _mul(x, y):
 @njit(cache=True, inline="always")
 def _smul(s, x):
     return (s * x[0], s * x[1], s * x[2], s * x[3], s * x[4], s * x[5], s * x[6], s * x[7])
+
+
+@intrinsic
+def _fma1(typingctx, a, b, c):
+    """``a * b + c`` with one rounding (LLVM's ``llvm.fma``): the same bits in a SIMD lane and
+    in scalar code, so every lane of a group computes what the crossing alone would."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        d = ir.DoubleType()
+        f = builder.module.declare_intrinsic("llvm.fma", [d], ir.FunctionType(d, [d, d, d]))
+        return builder.call(f, args)
+
+    return sig, codegen
+
+
+@njit(cache=True, inline="always")
+def _fma(x, y, z):
+    """``x * y + z`` lane by lane, fused (:func:`_fma1`)."""
+    return (
+        _fma1(x[0], y[0], z[0]),
+        _fma1(x[1], y[1], z[1]),
+        _fma1(x[2], y[2], z[2]),
+        _fma1(x[3], y[3], z[3]),
+        _fma1(x[4], y[4], z[4]),
+        _fma1(x[5], y[5], z[5]),
+        _fma1(x[6], y[6], z[6]),
+        _fma1(x[7], y[7], z[7]),
+    )
+
+
+@njit(cache=True, inline="always")
+def _fnma(x, y, z):
+    """``z - x * y`` lane by lane, fused (:func:`_fma1` of ``-x``: exact negation)."""
+    return (
+        _fma1(-x[0], y[0], z[0]),
+        _fma1(-x[1], y[1], z[1]),
+        _fma1(-x[2], y[2], z[2]),
+        _fma1(-x[3], y[3], z[3]),
+        _fma1(-x[4], y[4], z[4]),
+        _fma1(-x[5], y[5], z[5]),
+        _fma1(-x[6], y[6], z[6]),
+        _fma1(-x[7], y[7], z[7]),
+    )
+
+
+@njit(cache=True, inline="always")
+def _sfma(s, x, z):
+    """``s * x + z`` for a scalar ``s``, fused (:func:`_fma1`)."""
+    return (
+        _fma1(s, x[0], z[0]),
+        _fma1(s, x[1], z[1]),
+        _fma1(s, x[2], z[2]),
+        _fma1(s, x[3], z[3]),
+        _fma1(s, x[4], z[4]),
+        _fma1(s, x[5], z[5]),
+        _fma1(s, x[6], z[6]),
+        _fma1(s, x[7], z[7]),
+    )
 
 
 @njit(cache=True, inline="always")
@@ -389,7 +453,7 @@ def integrate(
         )  # fmt: skip
 
 
-@njit(cache=True, nogil=True, fastmath={"contract"})
+@njit(cache=True, nogil=True)
 def _integrate_group(
     lanes, n_real, dts, n_steps, record_every, omega, zeta, blocks, line_of, le, span,
     smodal, minv_k, minv_c, minv_tt, tmap, kt, ct, ps, wx, track, speed, x0, y0, rg, drg,
@@ -538,15 +602,17 @@ def _integrate_group(
                             xi = xl - e
                             rb = blk0[i, ln] + N_ROWS * e
                             for k in range(nc):
-                                psi[w * ncol + k, ln] = bflat[rb, k] + xi * (
-                                    bflat[rb + 1, k]
-                                    + xi * (bflat[rb + 2, k] + xi * bflat[rb + 3, k])
-                                )
+                                psi[w * ncol + k, ln] = _fma1(
+                                    xi,
+                                    _fma1(xi, _fma1(xi, bflat[rb + 3, k], bflat[rb + 2, k]),
+                                          bflat[rb + 1, k]),
+                                    bflat[rb, k],
+                                )  # fmt: skip
                             for k in range(nm):
-                                vdpsi[w * nm + k, ln] = v * (
-                                    bflat[rb + 4, k]
-                                    + xi * (bflat[rb + 5, k] + xi * bflat[rb + 6, k])
-                                )
+                                vdpsi[w * nm + k, ln] = v * _fma1(
+                                    xi, _fma1(xi, bflat[rb + 6, k], bflat[rb + 5, k]),
+                                    bflat[rb + 4, k],
+                                )  # fmt: skip
                         elif was_on[w, ln]:  # off the span: zero, once
                             was_on[w, ln] = 0
                             for k in range(ncol):
@@ -567,11 +633,11 @@ def _integrate_group(
             elif st == 3:
                 slot = fn
                 for j in range(j0, ny):
-                    _st(yt, j, _add(_ld(y, j), _mul(dt, _ld(kk, 2 * ny + j))))
+                    _st(yt, j, _fma(dt, _ld(kk, 2 * ny + j), _ld(y, j)))
             else:
                 slot = 2
                 for j in range(j0, ny):
-                    _st(yt, j, _add(_ld(y, j), _mul(hdt, _ld(kk, (st - 1) * ny + j))))
+                    _st(yt, j, _fma(hdt, _ld(kk, (st - 1) * ny + j), _ld(y, j)))
             o = st * ny  # this stage's rows of kk
             srec = rec and st == 0
             # phase: modal
@@ -580,12 +646,12 @@ def _integrate_group(
                 q = _ld(yt, k)
                 qd = _ld(yt, nm + k)
                 _st(kk, o + k, qd)
-                _st(kk, o + nm + k, _sub(_smul(-c2[k], qd), _smul(om2[k], q)))
+                _st(kk, o + nm + k, _sfma(-om2[k], q, _smul(-c2[k], qd)))
             if srec and live:
                 for d in range(nd):
                     s = zero
                     for k in range(nm):
-                        s = _add(s, _smul(smodal[d, k], _ld(yt, k)))
+                        s = _sfma(smodal[d, k], _ld(yt, k), s)
                     _st(sig, d, s)
             # phase: contact
             # wheels: deck, road, tyre force with lift-off
@@ -595,8 +661,8 @@ def _integrate_group(
                 ud = zero
                 for p in range(tm_0[i], tm_0[i + 1]):
                     tv = _ld(tm_v, p)
-                    u = _add(u, _mul(tv, _ld(yt, iv + tm_c[p])))
-                    ud = _add(ud, _mul(tv, _ld(yt, ivd + tm_c[p])))
+                    u = _fma(tv, _ld(yt, iv + tm_c[p]), u)
+                    ud = _fma(tv, _ld(yt, ivd + tm_c[p]), ud)
                 wb = zero
                 wbd = zero
                 on = anyon[w] != 0
@@ -604,13 +670,12 @@ def _integrate_group(
                     for k in range(nm):
                         ph = _ld(psi, w * ncol + k)
                         q = _ld(yt, k)
-                        wb = _add(wb, _mul(ph, q))
-                        wbd = _add(
-                            wbd, _add(_mul(ph, _ld(yt, nm + k)), _mul(_ld(vdpsi, w * nm + k), q))
-                        )
-                p_i = _add(
-                    _add(_ld(psl, i), _mul(_ld(ktl, i), _sub(_add(wb, _ld(road, w)), u))),
-                    _mul(_ld(ctl, i), _sub(_add(wbd, _ld(vdroad, w)), ud)),
+                        wb = _fma(ph, q, wb)
+                        wbd = _fma(_ld(vdpsi, w * nm + k), q, _fma(ph, _ld(yt, nm + k), wbd))
+                p_i = _fma(
+                    _ld(ctl, i),
+                    _sub(_add(wbd, _ld(vdroad, w)), ud),
+                    _fma(_ld(ktl, i), _sub(_add(wb, _ld(road, w)), u), _ld(psl, i)),
                 )
                 p_i = _clip0(p_i)
                 _st(pw, i, p_i)
@@ -618,10 +683,10 @@ def _integrate_group(
                 if on:
                     for k in range(nm):
                         r = o + nm + k
-                        _st(kk, r, _sub(_ld(kk, r), _mul(_ld(psi, w * ncol + k), p_i)))
+                        _st(kk, r, _fnma(_ld(psi, w * ncol + k), p_i, _ld(kk, r)))
                     if srec:
                         for d in range(nd):
-                            _st(sig, d, _sub(_ld(sig, d), _mul(p_i, _ld(psi, w * ncol + nm + d))))
+                            _st(sig, d, _fnma(p_i, _ld(psi, w * ncol + nm + d), _ld(sig, d)))
                 # phase: contact
             # phase: vehicle
             # vehicle: M^-1 (-K x - C x' + T^T (P - P_s)), as sparse row sums
@@ -632,12 +697,9 @@ def _integrate_group(
                 a = zero
                 for q in range(k_0[j], k_0[j + 1]):
                     m = k_m[q]
-                    a = _sub(
-                        a,
-                        _add(_mul(_ld(kv, q), _ld(yt, iv + m)), _mul(_ld(cv, q), _ld(yt, ivd + m))),
-                    )
+                    a = _fnma(_ld(cv, q), _ld(yt, ivd + m), _fnma(_ld(kv, q), _ld(yt, iv + m), a))
                 for q in range(t_0[j], t_0[j + 1]):
-                    a = _add(a, _mul(_ld(tt_v, q), _ld(dpw, t_i[q])))
+                    a = _fma(_ld(tt_v, q), _ld(dpw, t_i[q]), a)
                 _st(kk, o + ivd + j, a)
             # phase: record
             if st == 0:
@@ -665,12 +727,10 @@ def _integrate_group(
         # phase: update
         for j in range(2 * nm if not live else 0, ny):
             k14 = _add(
-                _add(
-                    _add(_ld(kk, j), _smul(2.0, _ld(kk, ny + j))), _smul(2.0, _ld(kk, 2 * ny + j))
-                ),
+                _sfma(2.0, _ld(kk, 2 * ny + j), _sfma(2.0, _ld(kk, ny + j), _ld(kk, j))),
                 _ld(kk, 3 * ny + j),
             )
-            _st(y, j, _add(_ld(y, j), _mul(dt6, k14)))
+            _st(y, j, _fma(dt6, k14, _ld(y, j)))
         fc = fn
     for ln in range(n_real):
         out_min_force[lanes[ln]] = pmin[ln]

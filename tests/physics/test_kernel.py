@@ -6,11 +6,11 @@ crossing per thread, shape functions at every stage, dense vehicle matrices; its
 HS20 and two-axle trucks and a moving force, both lanes, lateral offsets, a bump that
 lifts tyres off. The current kernel sums in the same order, but evaluates the line
 functions by Horner's scheme, the road cell and element coordinate by multiplication with
-the inverse spacing, stage 4 at ``(n + 1) dt`` instead of ``n dt + dt``, and lets LLVM fuse
-products and sums into FMA instructions: measured differences on this set are 5.7e-15
-(stress), 6.8e-14 (tyre force) and 5.8e-15 (modal) of each history's peak (before the FMA:
+the inverse spacing, stage 4 at ``(n + 1) dt`` instead of ``n dt + dt``, and fuses products
+and sums (``llvm.fma``): measured differences on this set are 5.9e-15 (stress), 1.1e-14
+(tyre force) and 3.3e-15 (modal) of each history's peak (before the fused multiply-adds:
 4.7e-15, 1.1e-14, 3.6e-15), and up to 3.5e-14 / 1.6e-13 where tyres lift off (a review's
-batch of 256 varied crossings, before the FMA). The tolerance, 1e-12 of the peak, leaves room for another CPU or libm while
+batch of 256 varied crossings, before them). The tolerance, 1e-12 of the peak, leaves room for another CPU or libm while
 any change to a term of the equations moves the histories by 1e-6 or more.
 """
 
