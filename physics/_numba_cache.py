@@ -14,7 +14,9 @@ numba (``NUMBA_SLP_VECTORIZE=1``; numba leaves it off by default), unless the us
 variable: the RK4 kernel holds four crossings as four-element tuples and relies on it to
 turn their arithmetic into SIMD instructions (``physics/dynamics/_kernel.py``). It changes
 no result: without fast-math flags LLVM neither contracts nor reorders floating-point
-operations, and a vector lane computes exactly what the scalar operation would.
+operations (the kernel's fused multiply-adds are explicit ``llvm.fma`` calls, the same in a
+vector lane as in scalar code), and a vector lane computes exactly what the scalar operation
+would.
 """
 
 from __future__ import annotations
