@@ -1,7 +1,7 @@
 """Two versions of the RK4 kernel source on the same batch, alternating, in one process.
 
 Run: ``.venv/bin/python benchmarks/ab_kernel.py OLD.py [NEW.py] [--repeats N] [--json]``,
-e.g. with ``git show ff8a873:physics/dynamics/_kernel.py > /tmp/old_kernel.py``; ``NEW``
+e.g. with ``git show 4c806a1:physics/dynamics/_kernel.py > /tmp/old_kernel.py``; ``NEW``
 defaults to the installed ``physics/dynamics/_kernel.py``.
 
 Both sources are compiled fresh (``cache=True`` replaced by ``cache=False`` in temporary
@@ -9,7 +9,7 @@ copies): numba's cached object code names its functions by the module that wrote
 so two cached copies of one module in one process would link to the same functions and the
 comparison would time one kernel twice. The batch is ``bench_crossing.py``'s: 256 default
 HS20 crossings, independent good roads, speeds 10–30 m/s, through ``simulate_summaries``
-(histories not kept). Each repeat runs old then new; printed are the medians of the whole
+(histories not kept). Each repeat runs both, in alternating order; printed are the medians of the whole
 batch and of the compiled integration alone (crossings per second), the median ratios of the
 paired repeats, and the largest relative difference of each summary column (round-off only,
 if the change is meant to keep the numbers).
@@ -77,7 +77,7 @@ def main() -> None:
         orig = solver._integrator
         try:
             for r in range(args.repeats + 1):  # the first round compiles
-                for i in (0, 1):
+                for i in (0, 1) if r % 2 else (1, 0):  # old-new, new-old: no order bias
                     solver._integrator = lambda opts, i=i: timed(i)
                     t = time.perf_counter()
                     res[i] = physics.simulate_summaries(

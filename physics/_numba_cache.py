@@ -11,7 +11,7 @@ imported, so the kernels still compile and are cached.
 
 :func:`configure` also turns on LLVM's SLP (superword-level parallelism) vectoriser for
 numba (``NUMBA_SLP_VECTORIZE=1``; numba leaves it off by default), unless the user set that
-variable: the RK4 kernel holds four crossings as four-element tuples and relies on it to
+variable: the RK4 kernel holds eight crossings as eight-element tuples and relies on it to
 turn their arithmetic into SIMD instructions (``physics/dynamics/_kernel.py``). It changes
 no result: without fast-math flags LLVM neither contracts nor reorders floating-point
 operations (the kernel's fused multiply-adds are explicit ``llvm.fma`` calls, the same in a

@@ -535,8 +535,9 @@ def _integrate_group(
             blk0[i, ln] = line_of[b, i] * n_el * N_ROWS
     # The bridge at rest with no wheel on the span (the approach) stays exactly at rest: its
     # rows of the stages and the update are skipped until a wheel reaches the span in some
-    # lane (``live``); they stay the zeros the skipped arithmetic would give (y, and the
-    # records, bit for bit; kk up to the sign of a zero, which no sum can see).
+    # lane (``live``); they stay the zeros the skipped arithmetic would give (y and the
+    # records bit for bit from the solver's +0.0 start; kk up to the sign of a zero, which no
+    # sum can see; a -0.0 start would stay -0.0 where the arithmetic makes it +0.0).
     live = False
     for j in range(2 * nm):
         for ln in range(LANES):

@@ -124,35 +124,45 @@ def test_interrupt_flag_stops_the_kernel_and_the_solver_raises(paper_bridge, hs2
     assert np.abs(c.stress).max() > 1.0  # runs again once cleared
 
 
-def test_a_bridge_moving_before_the_truck_arrives_vibrates_freely(paper_bridge, hs20):
+@pytest.mark.parametrize("start", ["displacement", "velocity"])
+def test_a_bridge_moving_before_the_truck_arrives_vibrates_freely(paper_bridge, hs20, start):
     """The kernel skips the bridge's equations while it is at rest with no wheel on the
-    span; a bridge already moving at the start must not be skipped: over the approach its
-    first mode follows the closed-form damped free vibration (RK4's phase error, about
-    (omega dt)^5 / 120 a step, reaches about 1.3e-6 of the amplitude over the approach;
-    1e-5 leaves room, while a skipped bridge would stay at zero)."""
+    span; a bridge already moving at the start (displaced, or only with a velocity) must not
+    be skipped, in whichever lane of a group it sits: over the approach its first mode follows
+    the closed-form damped free vibration (RK4's phase error, about (omega dt)^5 / 120 a step,
+    reaches 1.6e-6 of the amplitude over the approach; 5e-6 leaves room, while a skipped
+    bridge would stay at zero), and the crossings at rest beside it stay at zero."""
     from physics.dynamics import _kernel, solver
 
-    q0 = 0.1  # mass-normalised mode: about 1.3 MPa at the detail
+    w, z = paper_bridge.modal.omega[0], paper_bridge.modal.zeta[0]
+    wd = w * np.sqrt(1 - z * z)
+    amp = 0.1  # m (mass-normalised mode): about 1.3 MPa at the detail
+    row = 0 if start == "displacement" else paper_bridge.modal.n_modes  # y0 row of mode 1
     seen = {}
 
     def moving(*a):
         a = list(a)
         a[21] = a[21].copy()
-        a[21][:, 0] = q0  # y0: first modal displacement
+        a[21][1, row] = amp if start == "displacement" else amp * wd  # crossing 1 of 3 only
         _kernel.integrate(*a)
-        seen.update(dt=float(a[0][0]), rec=int(a[2]), smodal=a[9], stress=a[26][0, :, 0].copy())
+        seen.update(dt=a[0], rec=int(a[2]), smodal=a[9], stress=a[26][:, :, 0].copy())
 
+    speeds = [25.0, 20.0, 15.0]  # crossing 1 neither sorts first nor last
     orig = solver._integrator
     solver._integrator = lambda opts: moving
     try:
-        physics.simulate(paper_bridge, hs20, physics.RoadProfile.flat(), 20.0)
+        physics.simulate_batch(paper_bridge, hs20, [physics.RoadProfile.flat()] * 3, speeds)
     finally:
         solver._integrator = orig
-    w, z = paper_bridge.modal.omega[0], paper_bridge.modal.zeta[0]
-    t = np.arange(seen["stress"].size) * seen["rec"] * seen["dt"]
+    t = np.arange(seen["stress"].shape[1]) * seen["rec"] * seen["dt"][1]
     before = t < 2.4  # the front axle reaches the span at 50 m / 20 m/s = 2.5 s
-    wd = w * np.sqrt(1 - z * z)
-    q = q0 * np.exp(-z * w * t) * (np.cos(wd * t) + z / np.sqrt(1 - z * z) * np.sin(wd * t))
+    decay = np.exp(-z * w * t)
+    if start == "displacement":
+        q = amp * decay * (np.cos(wd * t) + z / np.sqrt(1 - z * z) * np.sin(wd * t))
+    else:
+        q = amp * decay * np.sin(wd * t)
     want = seen["smodal"][0, 0] * q[before]
-    assert np.abs(want).max() > 0.1
-    assert_allclose(seen["stress"][before], want, rtol=0, atol=1e-5 * np.abs(want).max())
+    assert np.abs(want).max() > 1.0
+    assert_allclose(seen["stress"][1, before], want, rtol=0, atol=5e-6 * np.abs(want).max())
+    for k, v in ((0, 25.0), (2, 15.0)):  # at rest until their own front axle arrives
+        assert not seen["stress"][k, t < 50.0 / v - 0.1].any()
