@@ -121,7 +121,9 @@ def _doe_run(args) -> int:
         chunk_size=args.chunk,
     )
     space = DesignSpace.from_scenario(sc, doe)
-    design = space.design(doe.n_points, doe.replicates, method=doe.method, seed=doe.seed)
+    design = space.design(
+        doe.n_points, doe.replicates, method=doe.method, seed=doe.seed, edges=doe.edges
+    )
     with RunStore(args.store, physics_model_version(sc)) as st:
         if args.augment:
             design = pd.concat(

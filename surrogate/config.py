@@ -3,7 +3,9 @@
 Bounds default to what the scenario implies: speeds from ``[traffic.speed]``,
 vehicle types from ``[traffic.mix]``, the corrosion penetration from zero to
 twice the mean C(t) at the end of the service life, phi(n0) over the good to
-poor classes.
+poor classes. ``edge_weight`` (with ``edge_shape``) draws chosen continuous inputs
+denser toward the ends of their ranges (:class:`surrogate.design.EdgeDensity`); the
+fresh validation DOE of ``[surrogate]`` stays uniform over the same box.
 """
 
 from __future__ import annotations
@@ -16,10 +18,21 @@ import numpy as np
 from physics.errors import ConfigError, InputError
 from physics.validation import NUMBER, check_memory, check_table, config_call
 
+from .design import EdgeDensity
+
 #: Bytes one design run holds at once (design and store frames, its key and results), an upper bound.
 DESIGN_RUN_BYTES = 2048
 
-__all__ = ["DoeConfig"]
+#: Continuous design inputs (the ones an edge density may apply to).
+CONTINUOUS_INPUTS = (
+    "speed_mps",
+    "log_phi_n0",
+    "penetration_um",
+    "bump_height_m",
+    "lateral_offset_m",
+)
+
+__all__ = ["DoeConfig", "CONTINUOUS_INPUTS"]
 
 
 @dataclass(frozen=True)
@@ -39,6 +52,11 @@ class DoeConfig:
     lanes : lanes the DOE varies as a categorical input (None: every lane of the bridge;
         both lanes carry trucks and the detail sees very different stresses from each).
     chunk_size : crossings per physics call in a worker.
+    edge_weight : ``(input, w)`` pairs (a mapping is accepted): the training design draws
+        that continuous input from ``(1 - w) U + w Beta(a, a)`` over its range, denser
+        toward both ends (:class:`surrogate.design.EdgeDensity`); empty (the default):
+        uniform. The penetration's ``corrosion_levels`` snapping applies after it.
+    edge_shape : a in (0, 1) of that Beta(a, a) (0.5: the arcsine law).
     """
 
     n_points: int = 256
@@ -53,8 +71,11 @@ class DoeConfig:
     lateral_offset_range_m: tuple[float, float] | None = None
     lanes: tuple[int, ...] | None = None
     chunk_size: int = 64
+    edge_weight: tuple[tuple[str, float], ...] = ()
+    edge_shape: float = 0.5
 
     def __post_init__(self) -> None:
+        self._check_edges()
         if int(self.n_points) < 1:
             raise InputError(f"n_points must be >= 1, got {self.n_points}")
         if int(self.replicates) < 1:
@@ -102,6 +123,36 @@ class DoeConfig:
         if self.speed_range_mps is not None and self.speed_range_mps[0] <= 0:
             raise InputError(f"speed_range_mps must be > 0, got {self.speed_range_mps}")
 
+    def _check_edges(self) -> None:
+        ew = self.edge_weight
+        pairs = tuple(ew.items()) if isinstance(ew, dict) else tuple(ew)
+        if not all(isinstance(p, tuple) and len(p) == 2 for p in pairs):
+            raise InputError(f"edge_weight must be (input, weight) pairs, got {ew!r}")
+        names = [p[0] for p in pairs]
+        bad = [x for x in names if x not in CONTINUOUS_INPUTS]
+        if bad:
+            raise InputError(
+                f"edge_weight: {bad} are not continuous inputs; expected some of "
+                f"{list(CONTINUOUS_INPUTS)}"
+            )
+        if len(set(names)) != len(names):
+            raise InputError(f"edge_weight names an input twice: {names}")
+        a = self.edge_shape
+        if isinstance(a, bool) or not isinstance(a, NUMBER):
+            raise InputError(f"edge_shape must be a number, got {a!r}")
+        EdgeDensity(0.0, float(a))  # a in (0, 1), also when no input is named
+        for name, w in pairs:
+            if isinstance(w, bool) or not isinstance(w, NUMBER):
+                raise InputError(f"edge_weight of {name} must be a number, got {w!r}")
+            EdgeDensity(float(w), float(a))  # w in [0, 1]
+        object.__setattr__(self, "edge_weight", tuple(sorted((str(k), float(w)) for k, w in pairs)))
+
+    @property
+    def edges(self) -> dict[str, EdgeDensity]:
+        """Input name -> :class:`surrogate.design.EdgeDensity` of the training design
+        (inputs of weight 0 left out: uniform)."""
+        return {k: EdgeDensity(w, self.edge_shape) for k, w in self.edge_weight if w > 0}
+
     @classmethod
     def from_scenario(cls, scenario, **overrides) -> DoeConfig:
         table = dict(scenario.extra.get("doe", {}))
@@ -118,10 +169,19 @@ class DoeConfig:
             "lateral_offset_range_m": (list,),
             "lanes": (list,),
             "chunk_size": (int,),
+            "edge_weight": (dict,),
+            "edge_shape": NUMBER,
         }
         check_table(table, "doe", allowed)
         for k, v in table.items():
-            if isinstance(v, list):
+            if k == "edge_weight":
+                bad = {
+                    n: x for n, x in v.items() if isinstance(x, bool) or not isinstance(x, NUMBER)
+                }
+                if bad:
+                    raise ConfigError(f"[doe] edge_weight values must be numbers, got {bad!r}")
+                table[k] = tuple((n, float(x)) for n, x in v.items())
+            elif isinstance(v, list):
                 if not all(isinstance(x, NUMBER) and not isinstance(x, bool) for x in v):
                     raise ConfigError(f"[doe] {k} must be a list of numbers, got {v!r}")
                 table[k] = tuple((int(x) if k == "lanes" else float(x)) for x in v)

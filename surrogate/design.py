@@ -8,6 +8,19 @@ Latin hypercube samples (:mod:`scipy.stats.qmc`) in the unit cube, mapped to
 the bounds; the categorical coordinate picks a level by equal intervals. Each
 point is run ``r`` times with independent road phases whose seeds derive
 deterministically from the point's values and the replicate index.
+
+Optionally (:class:`EdgeDensity`, ``[doe] edge_weight``) a continuous coordinate is
+drawn from a marginal that rises toward both ends of its range, the mixture
+``(1 - w) U(0, 1) + w Beta(a, a)`` with ``a < 1`` (``a = 1/2``: the arcsine law),
+applied to the space-filling sample through its inverse CDF. The inverse-CDF map
+is monotone, so the design keeps the sample's stratification: a scrambled Sobol'
+sample of ``2^k`` points has one point in each of the ``2^k`` equal-probability
+intervals of every such marginal, as it has one in each equal interval of the
+uniform one (Owen 1997, "Scrambled net variance for integrals of smooth
+functions", Ann. Stat. 25, 1541; the transform: Devroye 1986, "Non-Uniform Random
+Variate Generation", Sec. II.2). The box is the same; only the density of the
+points inside it moves toward the edges, where a network has support on one side
+only.
 """
 
 from __future__ import annotations
@@ -17,11 +30,63 @@ import json
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.special import betainc
 from scipy.stats import qmc
 
 from physics.errors import InputError
 
-__all__ = ["Variable", "DesignSpace", "replicate_seed"]
+__all__ = ["Variable", "DesignSpace", "EdgeDensity", "replicate_seed"]
+
+
+@dataclass(frozen=True)
+class EdgeDensity:
+    """A marginal on [0, 1] that rises toward both ends: ``(1 - w) U(0, 1) + w Beta(a, a)``.
+
+    Attributes
+    ----------
+    weight : w in [0, 1], the share of the Beta(a, a) component (0: uniform).
+    shape : a in (0, 1); the component's density ~ (u (1 - u))^(a - 1) is U-shaped
+        (a = 1/2: the arcsine law, CDF (2 / pi) arcsin(sqrt(u))).
+    """
+
+    weight: float
+    shape: float = 0.5
+
+    def __post_init__(self) -> None:
+        w, a = self.weight, self.shape
+        if isinstance(w, bool) or not (np.isfinite(w) and 0.0 <= w <= 1.0):
+            raise InputError(f"edge weight must be in [0, 1], got {w!r}")
+        if isinstance(a, bool) or not (np.isfinite(a) and 0.0 < a < 1.0):
+            raise InputError(f"edge shape must be in (0, 1) (a U-shaped Beta(a, a)), got {a!r}")
+
+    def pdf(self, u: np.ndarray) -> np.ndarray:
+        """Density at ``u`` in (0, 1) (infinite at the ends for w > 0)."""
+        from scipy.special import beta
+
+        u = np.asarray(u, float)
+        a = self.shape
+        with np.errstate(divide="ignore"):
+            comp = (u * (1.0 - u)) ** (a - 1.0) / beta(a, a)
+        return (1.0 - self.weight) + self.weight * comp
+
+    def cdf(self, u: np.ndarray) -> np.ndarray:
+        """CDF at ``u`` (clipped to [0, 1])."""
+        u = np.clip(np.asarray(u, float), 0.0, 1.0)
+        return (1.0 - self.weight) * u + self.weight * betainc(self.shape, self.shape, u)
+
+    def ppf(self, q: np.ndarray) -> np.ndarray:
+        """Inverse CDF at ``q`` in [0, 1], by bisection (the CDF is increasing and
+        continuous): 100 halvings of [0, 1] put ``u`` within 2^-100 of the root, below the
+        float64 spacing of ``u`` wherever ``u`` > 4e-15."""
+        q = np.clip(np.asarray(q, float), 0.0, 1.0)
+        if self.weight == 0.0:
+            return q.copy()
+        lo, hi = np.zeros_like(q), np.ones_like(q)
+        for _ in range(100):
+            mid = 0.5 * (lo + hi)
+            below = self.cdf(mid) < q
+            lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+        return np.where(q <= 0.0, 0.0, np.where(q >= 1.0, 1.0, hi))
 
 
 @dataclass(frozen=True)
@@ -113,6 +178,13 @@ class DesignSpace:
             vs.append(Variable("bump_height_m", *doe.bump_range_m))
         if doe.lateral_offset_range_m is not None:
             vs.append(Variable("lateral_offset_m", *doe.lateral_offset_range_m))
+        varied = {v.name for v in vs}
+        unvaried = [k for k in doe.edges if k not in varied]
+        if unvaried:
+            raise InputError(
+                f"[doe] edge_weight names {unvaried}, which this DOE does not vary "
+                "(set its range in [doe])"
+            )
         return cls(tuple(vs))
 
     def unit_sample(self, n: int, *, method: str = "sobol", seed: int = 0) -> np.ndarray:
@@ -140,11 +212,35 @@ class DesignSpace:
             raise InputError(f"design points lack {missing}")
         return np.column_stack([v.to_unit(df[v.name].to_numpy()) for v in self.variables])
 
-    def design(self, n: int, replicates: int, *, method: str = "sobol", seed: int = 0):
-        """``n`` points times ``replicates``: DataFrame with ``point_id, replicate, seed``."""
+    def warp(self, u: np.ndarray, edges: dict | None) -> np.ndarray:
+        """Unit-cube sample (n, d) with the columns named in ``edges`` (name ->
+        :class:`EdgeDensity`) mapped through their inverse CDFs; a copy."""
+        u = np.array(u, float, copy=True)
+        for name, dens in (edges or {}).items():
+            v = self.variable(name)
+            if v.categorical:
+                raise InputError(f"edge density of {name!r}: the input is categorical")
+            j = self.names.index(name)
+            u[:, j] = dens.ppf(u[:, j])
+        return u
+
+    def design(
+        self,
+        n: int,
+        replicates: int,
+        *,
+        method: str = "sobol",
+        seed: int = 0,
+        edges: dict | None = None,
+    ):
+        """``n`` points times ``replicates``: DataFrame with ``point_id, replicate, seed``.
+
+        ``edges``: name -> :class:`EdgeDensity` of continuous inputs drawn denser toward
+        the ends of their ranges (``DoeConfig.edges``; None or empty: uniform).
+        """
         import pandas as pd
 
-        pts = self.from_unit(self.unit_sample(n, method=method, seed=seed))
+        pts = self.from_unit(self.warp(self.unit_sample(n, method=method, seed=seed), edges))
         pts.insert(0, "point_id", np.arange(n))
         rows = []
         for r in range(int(replicates)):

@@ -351,6 +351,7 @@ def run_validation_doe(scenario, path, *, config=None, progress: bool = False):
         return None
     doe = DoeConfig.from_scenario(scenario)
     space = DesignSpace.from_scenario(scenario, doe)
+    # uniform over the box, whatever [doe] edge_weight makes of the training design
     design = space.design(
         cfg.validation_points, cfg.validation_replicates, method="sobol", seed=cfg.validation_seed
     )
