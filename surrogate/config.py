@@ -23,8 +23,10 @@ from .design import EdgeDensity
 #: Bytes one design run holds at once (design and store frames, its key and results), an upper bound.
 DESIGN_RUN_BYTES = 2048
 
-#: Continuous design inputs (the ones an edge density may apply to).
-CONTINUOUS_INPUTS = (
+#: The continuous design inputs, optional ones included: those an edge density may apply to
+#: (``surrogate.model.CONTINUOUS_INPUTS`` plus ``OPTIONAL_INPUTS``; not imported from there,
+#: which would load torch).
+_EDGE_INPUTS = (
     "speed_mps",
     "log_phi_n0",
     "penetration_um",
@@ -32,7 +34,7 @@ CONTINUOUS_INPUTS = (
     "lateral_offset_m",
 )
 
-__all__ = ["DoeConfig", "CONTINUOUS_INPUTS"]
+__all__ = ["DoeConfig"]
 
 
 @dataclass(frozen=True)
@@ -129,11 +131,11 @@ class DoeConfig:
         if not all(isinstance(p, tuple) and len(p) == 2 for p in pairs):
             raise InputError(f"edge_weight must be (input, weight) pairs, got {ew!r}")
         names = [p[0] for p in pairs]
-        bad = [x for x in names if x not in CONTINUOUS_INPUTS]
+        bad = [x for x in names if x not in _EDGE_INPUTS]
         if bad:
             raise InputError(
                 f"edge_weight: {bad} are not continuous inputs; expected some of "
-                f"{list(CONTINUOUS_INPUTS)}"
+                f"{list(_EDGE_INPUTS)}"
             )
         if len(set(names)) != len(names):
             raise InputError(f"edge_weight names an input twice: {names}")

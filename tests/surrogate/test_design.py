@@ -238,3 +238,10 @@ def test_doe_section_edge_keys_are_strict(tmp_path):
         f.write_text(f"[doe]\n{text}\n")
         with pytest.raises(physics.ConfigError, match=match):
             DoeConfig.from_scenario(physics.load_scenario(f))
+
+
+def test_edge_inputs_are_the_models_continuous_inputs():
+    from surrogate.config import _EDGE_INPUTS
+    from surrogate.model import CONTINUOUS_INPUTS, OPTIONAL_INPUTS
+
+    assert set(_EDGE_INPUTS) == set(CONTINUOUS_INPUTS) | set(OPTIONAL_INPUTS)
