@@ -304,3 +304,29 @@ def test_an_empty_scenario_file_is_one_warning_line(tmp_path, capsys):
         "default (UserWarning)"
     ]
     json.loads(out)
+
+
+def test_doe_runs_the_edge_dense_design_of_the_config(tmp_path, capsys):
+    # [doe] edge_weight reaches the CLI's design: the stored speeds are the warped design's
+    import pandas as pd
+
+    import physics
+    from surrogate.config import DoeConfig
+    from surrogate.design import DesignSpace
+
+    text = open("experiments/configs/quick.toml").read()
+    cfg = tmp_path / "edges.toml"
+    cfg.write_text(text.replace("[doe]\n", "[doe]\nedge_weight = { speed_mps = 1.0 }\n", 1))
+    store, pq = tmp_path / "r.sqlite", tmp_path / "r.parquet"
+    args = ["doe", "--config", str(cfg), "--store", str(store), "--n", "4", "--replicates", "1"]
+    assert main([*args, "--json", "--no-progress"]) == 0
+    capsys.readouterr()
+    assert main(["doe", "export", "--store", str(store), "--parquet", str(pq)]) == 0
+    got = np.sort(pd.read_parquet(pq).speed_mps.to_numpy())
+    sc = physics.load_scenario(cfg)
+    doe = DoeConfig.from_scenario(sc, n_points=4, replicates=1)
+    space = DesignSpace.from_scenario(sc, doe)
+    want = space.design(4, 1, seed=doe.seed, edges=doe.edges).speed_mps.to_numpy()
+    uniform = space.design(4, 1, seed=doe.seed).speed_mps.to_numpy()
+    np.testing.assert_allclose(got, np.sort(want), rtol=1e-12)
+    assert not np.allclose(np.sort(want), np.sort(uniform))
