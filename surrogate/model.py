@@ -100,6 +100,33 @@ speed-averaged states against 64 speeds x 32 physics replicates, one thread):
   without the input.
   ``epoch_selection = "fixed"`` (exactly 120 epochs, no choice on the held-out points):
   RMS 1.9 / 1.8 %, z^2 2.7 / 2.6 and 2.7 / 2.7, the same within the scatter.
+* Not the density of the training points at the box's edges. On R the error of the
+  8,192-run preset is largest in the outer quartiles of speed and penetration (z^2 4.9 /
+  5.5 at the lowest speeds, 5.5 / 6.0 at the highest penetrations), but over R and two
+  more 64 x 32 validation DOEs of the same box at other Sobol' seeds (96 points per lane;
+  the benchmark scores R only) the outer quartiles
+  of speed and penetration are only mildly worse than the inner ones (2.2-3.2 / 2.5-3.1
+  against 1.4-2.0 / 1.9-2.6, design seed 2014): much of R's edge error is R's own few
+  points (8 per quartile and lane). Training designs
+  denser toward the edges (``[doe] edge_weight``, (1 - w) U + w Beta(1/2, 1/2) through
+  the inverse CDF, w = 0.5) and a wider speed range, mean z^2 per lane on R | on R and
+  the two others pooled | speed-averaged states within max(3 %, 2.5 SE) of 32-replicate
+  physics and their RMS error, design seeds 2014, 1, 2, 3
+  (``benchmarks/bench_doe_edges.py``, one thread, load 1.5-5.6):
+  uniform 2.9/3.7, 2.9/4.1, 2.3/3.4, 3.0/3.3 | 2.1/2.5, 2.5/3.0, 2.1/3.6, 2.5/3.2 |
+  4, 4, 2, 4 of 8, 4.1, 3.6, 5.8, 4.0 %; speed and penetration (seeds 2014, 1, 2)
+  3.4/4.1, 2.7/4.6, 2.0/3.3 | 2.3/3.5, 1.8/3.1, 2.0/3.2 | 3, 3, 6 of 8, 4.0, 9.4, 3.7 %;
+  speed, penetration and phi(n0) 2.2/3.6, 1.9/3.6, 1.4/3.3, 2.6/4.2 | 2.3/3.3, 2.0/4.1,
+  1.9/3.1, 2.2/3.2 | 3, 5, 3, 4 of 8, 4.1, 3.4, 6.9, 4.4 %; uniform over 8.5-31.5 m/s
+  instead of 9.5-30.5: 1.4/3.0, 1.8/2.6, 2.9/3.5, 1.9/3.9 | 2.1/2.5, 1.7/2.7, 2.1/3.9,
+  2.6/3.6 | 5, 2, 3, 4 of 8, 5.4, 4.7, 4.4, 6.0 %. Averaged over the seeds, pooled sets:
+  uniform 2.29 / 3.10, edge-dense speed, penetration and phi(n0) 2.10 / 3.39, wider speed
+  range 2.12 / 3.17; RMS state error 4.4, 4.7 and 5.1 %. The edge densities move error
+  from the edges to the interior (whose density falls to 0.82 of the uniform's at the
+  centre): lane 0 gains about 0.2, lane 1 loses about 0.3, and the states are no better.
+  The wider range gains on R in both lanes for two seeds of four, loses in lane 1 for the
+  other two (in both lanes for one); its states are worse. Neither is adopted (with the wider range the report's validation
+  DOE, which takes the [doe] box, would move too).
 * Single-run calibration (coverage of the 50 / 90 % intervals on R, 16,384 runs): 0.46-0.48 /
   0.88-0.89 (lane 0), 0.45-0.46 / 0.88-0.89 (lane 1). The spread is not too narrow: the
   likelihood-optimal factor on the held-out points is c = 1.015 / 1.018 on the two DOE
