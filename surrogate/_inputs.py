@@ -17,29 +17,72 @@ from physics.errors import ExtrapolationWarning, InputError
 __all__ = ["encode_inputs", "check_tensor", "check_box"]
 
 
-def _level_index(name: str, values: np.ndarray, levels: tuple) -> np.ndarray:
-    """Map level values to indices; numbers compare by value (lane 1 == 1.0)."""
-    if all(isinstance(v, str) for v in levels):
-        table = {v: i for i, v in enumerate(levels)}
-        keys = values
-    else:
-        table = {float(v): i for i, v in enumerate(levels)}
-        try:
-            keys = values.astype(float)
-        except (TypeError, ValueError):
-            raise InputError(
-                f"input {name!r} must hold levels {list(levels)}, got {values[:3].tolist()}"
-            ) from None
+#: Up to this many levels, a categorical column is indexed by one comparison per level;
+#: beyond, by hashing (pandas.factorize).
+_COMPARE_LEVELS = 8
+
+
+def _level_index(name: str, values, levels: tuple, out: np.ndarray) -> None:
+    """Write the level index of each value into ``out`` (float32); numbers compare by
+    value (lane 1 == 1.0), strings as strings. ``values``: a pandas Series or an array."""
     import pandas as pd
 
-    inv, uniq = pd.factorize(keys)
-    codes = np.array([table.get(u, -1) for u in uniq.tolist()], dtype=np.int64)
-    bad = [u for u, c in zip(uniq.tolist(), codes, strict=True) if c < 0]
-    if bad:
-        raise InputError(
-            f"unknown {name} level(s) {bad[:5]}; the model was trained on {list(levels)}"
-        )
-    return codes[inv].astype(np.float32)
+    numeric_levels = not all(isinstance(v, str) for v in levels)
+    dtype = getattr(values, "dtype", None)
+    if isinstance(dtype, pd.CategoricalDtype):  # the categories in use, then the codes
+        codes = values.cat.codes.to_numpy()
+        if (codes < 0).any():
+            raise InputError(f"input {name!r} has {int((codes < 0).sum())} NaN value(s)")
+        cats = values.cat.categories.to_numpy()
+        used = np.flatnonzero(np.bincount(codes, minlength=len(cats)))
+        idx = np.full(len(cats), -1.0, np.float32)
+        sub = np.empty(len(used), np.float32)
+        _level_index(name, cats[used], levels, sub)
+        idx[used] = sub
+        np.take(idx, codes, out=out)
+        return
+    if numeric_levels:
+        try:
+            keys = np.asarray(values, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"input {name!r} must hold levels {list(levels)}, "
+                f"got {np.asarray(values[:3]).tolist()}"
+            ) from None
+        if np.isnan(keys).any():
+            raise InputError(f"input {name!r} has {int(np.isnan(keys).sum())} NaN value(s)")
+        table = [float(v) for v in levels]
+    else:
+        keys, table = values, list(levels)
+    object_array = isinstance(dtype, np.dtype) and dtype.kind == "O"  # compares are slow
+    if len(table) <= _COMPARE_LEVELS and (numeric_levels or not object_array):
+        matched = np.zeros(len(out), bool)
+        for i, lv in enumerate(table):
+            hit = np.asarray(keys == lv, dtype=bool)
+            out[hit] = i
+            matched |= hit
+        if not matched.all():
+            _refuse(name, np.asarray(keys)[~matched], levels)
+        return
+    inv, uniq = pd.factorize(keys, use_na_sentinel=False)
+    pos = {v: i for i, v in enumerate(table)}
+    codes = np.array([pos.get(u, -1) for u in uniq.tolist()], dtype=np.float32)
+    if (codes < 0).any():
+        _refuse(name, np.asarray(keys, dtype=object)[codes[inv] < 0], levels)
+    np.take(codes, inv, out=out)
+
+
+def _refuse(name: str, bad: np.ndarray, levels: tuple) -> None:
+    """Raise InputError for the values ``bad`` (not levels): NaN/None or unknown levels."""
+    import pandas as pd
+
+    na = pd.isna(bad)
+    if na.any():
+        raise InputError(f"input {name!r} has {int(na.sum())} NaN/missing value(s)")
+    raise InputError(
+        f"unknown {name} level(s) {pd.unique(bad).tolist()[:5]}; "
+        f"the model was trained on {list(levels)}"
+    )
 
 
 def encode_inputs(X, names: list[str], levels: dict[str, tuple], *, strict: bool = True):
@@ -60,24 +103,28 @@ def encode_inputs(X, names: list[str], levels: dict[str, tuple], *, strict: bool
     extra = [k for k in cols if k not in names]
     if strict and extra:
         raise InputError(f"unexpected input column(s) {extra}; expected exactly {names}")
-    out, n = [], None
+    values = {}
+    n = None
     for k in names:
-        v = np.asarray(get(k))
-        if v.ndim != 1:
-            raise InputError(f"input {k!r} must be 1-D, got shape {v.shape}")
+        v = get(k)
+        if np.ndim(v) != 1:
+            raise InputError(f"input {k!r} must be 1-D, got shape {np.shape(v)}")
         if n is not None and len(v) != n:
             raise InputError(f"input {k!r} has {len(v)} values, others have {n}")
         n = len(v)
-        out.append(_encode_column(k, v, levels.get(k)))
-    if n == 0:
+        values[k] = v
+    if not n:
         raise InputError("no input rows")
-    return np.column_stack(out), n
+    out = np.empty((n, len(names)), np.float32)
+    for j, k in enumerate(names):
+        _encode_column(k, values[k], levels.get(k), out[:, j])
+    return out, n
 
 
 def _columns(X):
-    """(column names, getter of a column as an array) of a DataFrame or dict."""
+    """(column names, getter of a column as a Series or an array) of a DataFrame or dict."""
     if hasattr(X, "columns"):
-        return list(X.columns), lambda k: X[k].to_numpy()
+        return list(X.columns), lambda k: X[k]
     if isinstance(X, dict):
         return list(X), lambda k: np.asarray(X[k])
     raise InputError(
@@ -85,20 +132,20 @@ def _columns(X):
     )
 
 
-def _encode_column(k: str, v: np.ndarray, levels: tuple | None) -> np.ndarray:
-    """One input column -> float32 values (continuous) or level indices (categorical)."""
+def _encode_column(k: str, v, levels: tuple | None, out: np.ndarray) -> None:
+    """One input column -> float32 values (continuous) or level indices (categorical),
+    written into ``out`` (n,)."""
     if levels is not None:
-        if v.dtype.kind == "f" and np.isnan(v).any():
-            raise InputError(f"input {k!r} has {int(np.isnan(v).sum())} NaN value(s)")
-        return _level_index(k, v, levels)
+        _level_index(k, v, levels, out)
+        return
     try:
-        f = v.astype(np.float64)
+        f = np.asarray(v, dtype=np.float64)
     except (TypeError, ValueError):
-        raise InputError(f"input {k!r} must be numeric, got {v[:3].tolist()}") from None
+        raise InputError(f"input {k!r} must be numeric, got {np.asarray(v[:3]).tolist()}") from None
     bad = ~np.isfinite(f)
     if bad.any():
         raise InputError(f"input {k!r} has {int(bad.sum())} NaN/infinite value(s)")
-    return f.astype(np.float32)
+    out[:] = f
 
 
 def check_tensor(x, names: list[str], levels: dict[str, tuple]) -> None:

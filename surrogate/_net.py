@@ -51,8 +51,9 @@ __all__ = ["MixtureNet", "mixture_log_prob", "mixture_moments", "mixture_cdf"]
 #: Floors on the component standard deviations of ln D_p and ln N_c; N_c is a count of
 #: (half) cycles, so without a floor ln N_c's spread could collapse where N_c is constant.
 SIGMA_FLOOR = (1e-3, 0.05)
-#: Rows per slice of a batch prediction (see :meth:`MixtureNet.mean_damage_batched`).
-PREDICT_CHUNK = 8192
+#: Rows per slice of a batch prediction (see :meth:`MixtureNet.mean_damage_batched`):
+#: 2,048 rows of 96-128 activations stay in a core's L2 cache.
+PREDICT_CHUNK = 2048
 _N_PAR = 6  # logit w, mu_D, mu_N, raw sigma_D, raw sigma_N, raw rho
 
 
@@ -296,52 +297,17 @@ class MixtureNet(nn.Module):
 
         Evaluated in slices of ``chunk`` rows in inference mode with in-place activations:
         a slice's activations (chunk x width floats) stay in the CPU caches, where one
-        pass over a million rows at once would stream gigabytes through memory.
+        pass over a million rows at once would stream gigabytes through memory. One
+        Gaussian network takes the batch path of :mod:`surrogate._batch` (slices shared
+        among ``torch.get_num_threads()`` worker threads).
         """
         with torch.inference_mode():
             if self.n_members == 1 and self.n_components == 1:
-                return self._mean_damage_plain(x, chunk)
+                from ._batch import mean_damage_plain
+
+                return mean_damage_plain(self, x, chunk)
             parts = [self.mean_damage(x[i : i + chunk]) for i in range(0, x.shape[0], chunk)]
             return torch.cat(parts) if len(parts) > 1 else parts[0]
-
-    def _mean_damage_plain(self, x: torch.Tensor, chunk: int) -> torch.Tensor:
-        """:meth:`mean_damage` of one Gaussian network, inference only: the same numbers
-        through fewer passes over memory. The first layer is a row gather from its level
-        table plus one GEMM into it, every layer writes into buffers reused across slices,
-        and the head computes only the two outputs E[D_p] needs (mu and sigma of ln D_p)."""
-        _, off, sc = self._continuous(x[:1])
-        wc, table = (t[0].contiguous() for t in self._folded(off, sc))
-        layers = [(lay.weight[0], lay.bias[0, 0]) for lay in self.hidden[1:]]
-        # (2, h) rows: a GEMM with two output columns is several times slower than this
-        wh = self.head.weight[0][:, [1, 3]].t().contiguous()
-        bh = self.head.bias[0, 0][[1, 3]].contiguous()
-        ys, yo = self.y_scale[0], self.y_offset[0]
-        n = x.shape[0]
-        out = torch.empty(n, dtype=x.dtype)
-        bufs: dict[tuple, torch.Tensor] = {}
-
-        def buf(key, rows, cols):
-            t = bufs.get(key)
-            if t is None or t.shape[0] != rows:
-                t = bufs[key] = torch.empty(rows, cols, dtype=x.dtype)
-            return t
-
-        for i in range(0, n, chunk):
-            xs = x[i : i + chunk]
-            rows = xs.shape[0]
-            h = buf("h0", rows, table.shape[1])
-            torch.index_select(table, 0, self._codes(xs), out=h)
-            h.addmm_(self._continuous(xs)[0], wc)
-            nn.functional.silu(h, inplace=True)
-            for k, (w, b) in enumerate(layers):
-                h2 = buf(("h", k), rows, w.shape[1])
-                torch.addmm(b, h, w, out=h2)
-                h = nn.functional.silu(h2, inplace=True)
-            o = nn.functional.linear(h, wh, bh)
-            sd = nn.functional.softplus(o[:, 1] - 1.0).mul_(ys).add_(SIGMA_FLOOR[0])
-            e = o[:, 0].mul(ys).add_(yo).add_(sd.mul_(sd), alpha=0.5)
-            torch.exp(e, out=out[i : i + rows])
-        return out
 
 
 def _norm_logpdf(z: torch.Tensor) -> torch.Tensor:

@@ -58,7 +58,7 @@ def test_thickness_feature_is_ln_of_the_remaining_web(thick_model, runs):
 
 
 def test_thickness_feature_in_every_prediction_path(thick_model, runs):
-    """The batch path (MixtureNet._mean_damage_plain), the DataFrame path, the moments
+    """The batch path (surrogate._batch.mean_damage_plain), the DataFrame path, the moments
     and the tensor path agree; the tensor path's gradient in C carries d ln t / dC."""
     m = thick_model
     _, xt = _encoded(m, runs)
