@@ -149,22 +149,28 @@ def _encode_column(k: str, v, levels: tuple | None, out: np.ndarray) -> None:
 
 
 def check_tensor(x, names: list[str], levels: dict[str, tuple]) -> None:
-    """Shape, finiteness and level-index checks of a tensor input (n, d)."""
+    """Shape, finiteness and level-index checks of a tensor input (n, d), on a NumPy view
+    of it (no copy for a float CPU tensor)."""
     import torch
 
     if x.ndim != 2 or x.shape[1] != len(names):
         raise InputError(
             f"tensor X must have shape (n, {len(names)}) with columns {names}, got {tuple(x.shape)}"
         )
-    if not torch.isfinite(x).all():
-        raise InputError(f"tensor X has {int((~torch.isfinite(x)).sum())} NaN/infinite value(s)")
+    xd = x.detach()
+    if xd.dtype not in (torch.float32, torch.float64):
+        xd = xd.to(torch.float64)
+    xn = xd.cpu().numpy()
+    if not np.isfinite(xn).all():
+        raise InputError(f"tensor X has {int((~np.isfinite(xn)).sum())} NaN/infinite value(s)")
+    if xn.shape[0] == 0:
+        return
     for j, k in enumerate(names):
         if k in levels:
-            c = x[:, j].detach()
-            if ((c != c.round()) | (c < 0) | (c > len(levels[k]) - 1)).any():
-                raise InputError(
-                    f"tensor column {j} ({k}) must hold level indices 0..{len(levels[k]) - 1}"
-                )
+            c = xn[:, j]
+            top = len(levels[k]) - 1
+            if c.min() < 0 or c.max() > top or (np.rint(c) != c).any():
+                raise InputError(f"tensor column {j} ({k}) must hold level indices 0..{top}")
 
 
 def check_box(
@@ -183,7 +189,10 @@ def check_box(
         if k not in levels:
             lo, hi = bounds[k]
             tol = 1e-6 * max(1.0, abs(lo), abs(hi))
-            v = x[:, j].astype(np.float64)
+            v = x[:, j]
+            if v.shape[0] == 0 or (float(v.min()) >= lo - tol and float(v.max()) <= hi + tol):
+                continue  # (compared as float64) no row outside: no mask to build
+            v = v.astype(np.float64)
             o = (v < lo - tol) | (v > hi + tol)
             if o.any():
                 which.append(k)
