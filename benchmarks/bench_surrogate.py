@@ -6,7 +6,8 @@ Quick preset (``experiments/configs/quick.toml``, its ``[surrogate]`` settings):
    < 60 s on this machine), median of ``--repeat`` fits.
 2. **Throughput** of ``predict`` (E[D_p]) on 1,000,000 rows in batch on the CPU, from a
    DataFrame (with the level checks and the box check) and from a tensor (target
-   >= 1,000,000 per s), median of ``--repeat``.
+   >= 1,000,000 per s), and of ``predict_distribution`` (every column) from the
+   DataFrame; medians of ``--repeat`` alternating timings per ``--threads`` count.
 3. **Accuracy** of a model trained on ``--train-store`` (or given by ``--model``):
    on a validation DOE of ``--val-points`` fresh points x ``--val-replicates``
    replicates, per lane: mean z^2 <= 2 and noise-corrected R^2 >= 0.98 of mean ln D_p,
@@ -70,8 +71,9 @@ def training_time(sc, cfg, tmp: Path, repeat: int) -> dict:
     return {"train_runs": len(df), "train_s_median": statistics.median(times), "target_s": 60}
 
 
-def throughput(model, repeat: int, n: int = 1_000_000) -> dict:
-
+def _inputs(model, n: int) -> tuple[pd.DataFrame, torch.Tensor]:
+    """``n`` rows drawn uniformly in the training box, as a DataFrame (levels as their
+    values: vehicle a string column, lane an int one) and as the equivalent tensor."""
     rng = np.random.default_rng(0)
     cols = {}
     for c in model.input_names_:
@@ -94,22 +96,48 @@ def throughput(model, repeat: int, n: int = 1_000_000) -> dict:
         ),
         dtype=torch.float32,
     )
-    out = {"rows": n, "threads": torch.get_num_threads()}
-    for label, fn in (("dataframe", lambda: model.predict(X)), ("tensor", None)):
-        if fn is None:
+    return X, t
 
-            def fn():
-                with torch.no_grad():
-                    return model.predict(t)
 
-        fn()
-        ts = []
+def throughput(model, repeat: int, threads: list[int | None], n: int = 1_000_000) -> list:
+    """Rows per second of ``predict`` (E[D_p]) on ``n`` rows from a DataFrame (encoding,
+    level and box checks included) and from a tensor (under ``torch.no_grad()``, checks
+    included), and of ``predict_distribution`` from the DataFrame (every column), for each
+    torch thread count in ``threads``; medians (and the range) of ``repeat`` timings, the
+    repetitions of all cases alternating so that a change of load hits them alike; the
+    load average (1 min) before and after."""
+    X, t = _inputs(model, n)
+
+    def tensor():
+        with torch.no_grad():
+            return model.predict(t)
+
+    cases = {
+        "dataframe": lambda: model.predict(X),
+        "tensor": tensor,
+        "distribution": lambda: model.predict_distribution(X),
+    }
+    own = torch.get_num_threads()
+    out = []
+    for nt in threads:
+        torch.set_num_threads(nt or own)
+        load0 = os.getloadavg()[0]
+        for fn in cases.values():
+            fn()  # warm-up (compiles the batch path's loops on a first run)
+        ts: dict[str, list[float]] = {k: [] for k in cases}
         for _ in range(repeat):
-            t0 = time.perf_counter()
-            fn()
-            ts.append(time.perf_counter() - t0)
-        out[f"{label}_per_s"] = n / statistics.median(ts)
-    out["target_per_s"] = 1_000_000
+            for k, fn in cases.items():
+                t0 = time.perf_counter()
+                fn()
+                ts[k].append(time.perf_counter() - t0)
+        r = {"rows": n, "threads": torch.get_num_threads(), "load_1min": [load0]}
+        for k, v in ts.items():
+            r[f"{k}_per_s"] = n / statistics.median(v)
+            r[f"{k}_per_s_range"] = [n / max(v), n / min(v)]
+        r["load_1min"].append(os.getloadavg()[0])
+        r["target_per_s"] = 1_000_000
+        out.append(r)
+    torch.set_num_threads(own)
     return out
 
 
@@ -197,7 +225,9 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=4)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument(
-        "--threads", type=int, default=None, help="torch threads of the prediction timing"
+        "--threads",
+        default=None,
+        help="torch threads of the prediction timing, a comma list (e.g. 1,2; default: torch's)",
     )
     ap.add_argument("--skip", default="", help="comma list of: train,throughput,accuracy,speed")
     args = ap.parse_args()
@@ -210,7 +240,9 @@ def main() -> None:
         if "train" not in skip:
             res["training"] = training_time(sc, cfg, tmp, args.repeat)
         if args.model is not None:
-            model = StressSurrogate.load(args.model, scenario=sc)
+            # the physics version must match the scenario where physics runs are compared
+            needs_version = not {"accuracy", "speed"} <= skip
+            model = StressSurrogate.load(args.model, scenario=sc if needs_version else None)
         elif args.train_store is not None:
             with RunStore(args.train_store, readonly=True) as st:
                 df = st.to_frame()
@@ -220,14 +252,15 @@ def main() -> None:
             t0 = time.perf_counter()
             model = StressSurrogate(**cfg.estimator_params(sc.cycles.m)).fit(df)
             res["accuracy_model_fit_s"] = time.perf_counter() - t0
-        res["model"] = {"form": model.form, "hidden": list(model.hidden),
-                        "speed_harmonics": model.speed_harmonics, "train_runs": model.n_train_runs_}
+        res["model"] = {
+            "form": model.form,
+            "hidden": list(model.hidden),
+            "speed_harmonics": model.speed_harmonics,
+            "train_runs": model.n_train_runs_,
+        }
         if "throughput" not in skip:
-            import torch
-
-            if args.threads is not None:
-                torch.set_num_threads(args.threads)
-            res["throughput"] = throughput(model, args.repeat)
+            threads = [int(v) for v in args.threads.split(",")] if args.threads else [None]
+            res["throughput"] = throughput(model, args.repeat, threads)
         if "accuracy" not in skip:
             res["accuracy"] = accuracy(model, sc, tmp, args.val_points, args.val_replicates)
         if "speed" not in skip:
