@@ -10,14 +10,19 @@ fewer passes over memory and fewer operator calls:
   harmonics by the angle-addition recurrence, sin((k+1)a) = sin(ka) cos(a) + cos(ka) sin(a)
   and likewise for cos, from one sine and one cosine per row instead of 2K of them. It
   works in float64 (the recurrence's error grows like k times float64's rounding, 1e-15
-  at k = 12) and rounds the features to float32 once, so they agree with the float32
-  features of :meth:`MixtureNet._continuous` to float32 rounding of the angle (up to
-  about pi K 6e-8 = 2e-6 absolute at K = 12).
+  at k = 12) and rounds the features to float32 once: within float32 rounding of their
+  float64 values, and within the error of :meth:`MixtureNet._continuous`'s float32
+  features, whose angle pi k u is off by float32 rounding of u amplified k times (7e-6
+  absolute at K = 12 on the paper preset's model; tests/surrogate/test_batch.py).
 * The layers run as ``torch.addmm`` into buffers reused across slices of ``chunk`` rows,
-  with in-place SiLU; a slice's activations stay in the core's L2 cache (on this
-  machine's AMD EPYC, a 96 x 96 product runs at about twice the rate on slices of up to
-  2,048 rows as on 8,192).
-* The head computes only the two outputs E[D_p] needs (mu and sigma of ln D_p).
+  with in-place SiLU; a slice's activations stay in the CPU caches. Smaller slices fit a
+  core's L2 but pay each torch call's fixed cost (about 7 us here) more often: on this
+  machine (2-core AMD EPYC), the paper preset's 96 x 96 net ran at 1.28M rows/s on two
+  threads with 8,192-row slices against 1.20M with 4,096 and 1.12M with 2,048 (one thread:
+  0.68M, 0.66M, 0.65M; medians of 5, alternating).
+* The head computes only the two outputs E[D_p] needs (mu and sigma of ln D_p), in a
+  compiled loop (:func:`_head`; a GEMM with two output columns is slow), and the output
+  transform E[D_p] = exp(mu + sigma^2 / 2) runs once over all rows, vectorised.
 * Slices are shared among ``threads`` worker threads, each running its torch operators on
   one thread (torch releases the GIL): a slice is the unit of work, so a worker that the
   operating system parks on a shared machine delays only its own slice, where splitting

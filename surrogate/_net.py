@@ -51,9 +51,9 @@ __all__ = ["MixtureNet", "mixture_log_prob", "mixture_moments", "mixture_cdf"]
 #: Floors on the component standard deviations of ln D_p and ln N_c; N_c is a count of
 #: (half) cycles, so without a floor ln N_c's spread could collapse where N_c is constant.
 SIGMA_FLOOR = (1e-3, 0.05)
-#: Rows per slice of a batch prediction (see :meth:`MixtureNet.mean_damage_batched`):
-#: 2,048 rows of 96-128 activations stay in a core's L2 cache.
-PREDICT_CHUNK = 2048
+#: Rows per slice of a batch prediction (see :meth:`MixtureNet.mean_damage_batched` and
+#: :mod:`surrogate._batch`).
+PREDICT_CHUNK = 8192
 _N_PAR = 6  # logit w, mu_D, mu_N, raw sigma_D, raw sigma_N, raw rho
 
 
