@@ -57,12 +57,15 @@ def _level_index(name: str, values, levels: tuple, out: np.ndarray) -> None:
     object_array = isinstance(dtype, np.dtype) and dtype.kind == "O"  # compares are slow
     if len(table) <= _COMPARE_LEVELS and (numeric_levels or not object_array):
         matched = np.zeros(len(out), bool)
+        code = np.zeros(len(out), np.float32)  # contiguous: one strided copy into out
         for i, lv in enumerate(table):
             hit = np.asarray(keys == lv, dtype=bool)
-            out[hit] = i
+            if i:
+                np.add(code, np.float32(i), out=code, where=hit)
             matched |= hit
         if not matched.all():
             _refuse(name, np.asarray(keys)[~matched], levels)
+        out[:] = code
         return
     inv, uniq = pd.factorize(keys, use_na_sentinel=False)
     pos = {v: i for i, v in enumerate(table)}
