@@ -43,7 +43,7 @@ from torch import nn
 __all__ = ["mean_damage_plain", "features"]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")  # 1/0 -> inf as in torch, no raise
 def _features(
     x, cont, speed_col, pen_col, ratio, thick, phase_lo, phase_hi, n_harm, cat, n_lev, f, ang, codes
 ):  # pragma: no cover - compiled

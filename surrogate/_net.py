@@ -54,6 +54,10 @@ SIGMA_FLOOR = (1e-3, 0.05)
 #: Rows per slice of a batch prediction (see :meth:`MixtureNet.mean_damage_batched` and
 #: :mod:`surrogate._batch`).
 PREDICT_CHUNK = 8192
+#: From this many rows on, one Gaussian network takes the batch path of
+#: :mod:`surrogate._batch`; its compiled loops cost about 1 s to load in a new process
+#: (4 s to compile on a cold cache), which small calls (the reliability stage's) skip.
+BATCH_PATH_ROWS = 32768
 _N_PAR = 6  # logit w, mu_D, mu_N, raw sigma_D, raw sigma_N, raw rho
 
 
@@ -298,11 +302,13 @@ class MixtureNet(nn.Module):
         Evaluated in slices of ``chunk`` rows in inference mode with in-place activations:
         a slice's activations (chunk x width floats) stay in the CPU caches, where one
         pass over a million rows at once would stream gigabytes through memory. One
-        Gaussian network takes the batch path of :mod:`surrogate._batch` (slices shared
-        among ``torch.get_num_threads()`` worker threads).
+        Gaussian network on ``BATCH_PATH_ROWS`` rows or more takes the batch path of
+        :mod:`surrogate._batch` (slices shared among ``torch.get_num_threads()`` worker
+        threads).
         """
         with torch.inference_mode():
-            if self.n_members == 1 and self.n_components == 1:
+            plain = self.n_members == 1 and self.n_components == 1
+            if plain and x.shape[0] >= BATCH_PATH_ROWS:
                 from ._batch import mean_damage_plain
 
                 return mean_damage_plain(self, x, chunk)

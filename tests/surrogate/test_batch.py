@@ -114,8 +114,8 @@ def test_batch_path_equals_the_autograd_reference(kw, chunk, threads):
     assert seen == [before]
     assert got.shape == (1001,) and not got.requires_grad
     assert_allclose(got.numpy(), ref.detach().numpy(), rtol=1e-5)
-    with torch.no_grad():  # the public entry point takes this path
-        assert_allclose(net.mean_damage_batched(x, chunk).numpy(), got.numpy(), rtol=1e-6)
+    with torch.no_grad():  # the public entry point (its small-batch path at 1,001 rows)
+        assert_allclose(net.mean_damage_batched(x, chunk).numpy(), ref.detach(), rtol=1e-5)
 
 
 def test_batch_path_is_the_same_on_any_number_of_threads():
@@ -247,3 +247,26 @@ def test_tensor_checks():
     y[1, 0] = float("nan")
     with pytest.raises(InputError, match="1 NaN"):
         check_tensor(y, NAMES, LEVELS)
+
+
+def test_large_batches_take_the_batch_path(monkeypatch):
+    """mean_damage_batched hands a Gaussian network's batch to surrogate._batch from
+    BATCH_PATH_ROWS rows on (small calls skip loading its compiled loops), and both
+    sides agree with the reference."""
+    import surrogate._batch as batch
+    import surrogate._net as netmod
+
+    net = _net(**NETS["harmonics, two layers"])
+    monkeypatch.setattr(netmod, "BATCH_PATH_ROWS", 600)
+    calls = []
+    real = batch.mean_damage_plain
+    monkeypatch.setattr(batch, "mean_damage_plain", lambda *a: calls.append(1) or real(*a))
+    x = _inputs(700, seed=6)
+    ref = net.mean_damage(x).detach().numpy()
+    with torch.no_grad():
+        small = net.mean_damage_batched(x[:599], 128).numpy()
+        assert calls == []
+        large = net.mean_damage_batched(x, 128).numpy()
+        assert calls == [1]
+    assert_allclose(small, ref[:599], rtol=1e-6)
+    assert_allclose(large, ref, rtol=1e-5)
