@@ -92,12 +92,13 @@ speed-averaged states against 64 speeds x 32 physics replicates, one thread):
   The report's own 16,384-run DOE (one more design, the preset's seed): z^2 on R 2.3 /
   3.5, RMS state error 2.8 %, 5 of 8 states within the tolerance (-3.6, +5.4 and -4.2 %
   outside; its 8,192-run DOE: 2.9 / 3.7, 4.1 %, 4 of 8): the DOE's road-phase noise still
-  decides whether the target is met. Not adopted in the paper preset: it doubles the DOE,
-  and with that model the report's Chaboche life study had FORM retrying for minutes (a
-  cold report 423 -> 679 s under load, 358 s of it the Chaboche study; the cause, a kink
+  decides whether the target is met. First left out of the paper preset because with that
+  model the report's Chaboche life study had FORM retrying for minutes (the cause, a kink
   of N_c held at the stress table's end, and a retry that repeated the batch's work were
-  fixed afterwards in reliability/: 363 -> 10.7 s); the paper preset keeps 8,192 runs
-  without the input.
+  fixed in reliability/: 363 -> 10.7 s); now the paper preset (16,384 runs, the thickness
+  input, 120 epochs without early stopping, calibrate_spread): its cold report takes 247 s
+  idle against 168 s for the 8,192-run preset, and moves the no-corrosion life 51 -> 52
+  years and the Chaboche life 27 -> 26 years.
   ``epoch_selection = "fixed"`` (exactly 120 epochs, no choice on the held-out points):
   RMS 1.9 / 1.8 %, z^2 2.7 / 2.6 and 2.7 / 2.7, the same within the scatter.
 * Not the density of the training points at the box's edges. On R the error of the
