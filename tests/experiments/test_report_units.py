@@ -270,16 +270,18 @@ def test_paper_frequency_ratio_matches_the_modal_model():
 
 
 def test_paper_preset_can_see_the_web_thickness():
-    # plate_thickness_input on the paper preset (issue 9; measured, not the default): the
-    # network would see ln of the remaining web thickness (the plate consumed first: 12 mm,
-    # two faces); the [doe] penetration range stops at the web's allowance (5.5 mm per
-    # face, 1 mm left), where the feature is finite, so training can start
+    # plate_thickness_input on the paper preset (issue 9): the network sees ln of the
+    # remaining web thickness (the plate consumed first: 12 mm, two faces); the [doe]
+    # penetration range stops at the web's allowance (5.5 mm per face, 1 mm left), where the
+    # feature is finite, so training can start
     import tomllib
 
     from surrogate.config import DoeConfig
     from surrogate.surrogate_config import SurrogateConfig
 
     raw = tomllib.loads((CONFIGS / "paper.toml").read_text())
+    assert raw["surrogate"]["plate_thickness_input"] is True
+    raw["surrogate"]["plate_thickness_input"] = False
     assert SurrogateConfig.from_scenario(physics.scenario_from_mapping(raw)).plate_thickness == ()
     raw["surrogate"]["plate_thickness_input"] = True
     sc = physics.scenario_from_mapping(raw)
