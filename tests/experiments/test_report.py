@@ -88,13 +88,17 @@ def test_key_relations(report):
 @pytest.mark.slow
 def test_rerun_reuses_store_model_and_curves(report):
     _, out, first = report
+    cached = {p: p.stat().st_mtime_ns for p in (out / "cache").rglob("*.json")}
+    assert any(p.parent.name == "life" for p in cached)
     rc = main(["report", "--config", str(QUICK), "--out", str(out), "--no-progress"])
     assert rc == 0
     again = json.loads((out / "summary.json").read_text())
     assert again["doe"]["n_run"] == 0 and again["doe"]["n_cached"] == again["doe"]["n_design_runs"]
     assert again["surrogate"]["reused"]
     assert again["lives"] == first["lives"]
-    assert again["stage_times_s"]["studies"] < first["stage_times_s"]["studies"]
+    # the life curves and the sensitivity study are read back, not computed and written again
+    # (not a timing: a timed assertion fails on a loaded machine)
+    assert {p: p.stat().st_mtime_ns for p in (out / "cache").rglob("*.json")} == cached
 
 
 def test_bad_config_is_one_line_exit_2(tmp_path, capsys):
