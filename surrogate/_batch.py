@@ -32,6 +32,7 @@ fewer passes over memory and fewer operator calls:
 from __future__ import annotations
 
 import math
+import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
@@ -178,6 +179,54 @@ def _weights(net):
     return wc, table, layers, wh, bh
 
 
+_POOL: ThreadPoolExecutor | None = None
+_POOL_SIZE = 0
+_POOL_LOCK = threading.Lock()
+
+
+def _forget_pool() -> None:  # in a forked child: the parent's worker threads do not exist there
+    global _POOL, _POOL_SIZE, _POOL_LOCK
+    _POOL, _POOL_SIZE, _POOL_LOCK = None, 0, threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pool)
+
+
+def _one_thread_pool(n: int) -> ThreadPoolExecutor:
+    """A persistent pool of at least ``n`` worker threads whose torch operators run on one
+    thread each.
+
+    ``torch.set_num_threads`` writes a process-wide default that any thread starting torch
+    meanwhile inherits for good, so it is called once per worker, when the pool is made (all
+    workers held at a barrier), and the caller's count is restored right after; calls from
+    several Python threads at once share the pool and never touch the setting again.
+    (After ``fork`` the child makes its own pool; torch itself is not fork-safe once it has
+    run on several threads: use the ``spawn`` or ``forkserver`` start methods.)
+    """
+    global _POOL, _POOL_SIZE
+    with _POOL_LOCK:
+        if _POOL is None or _POOL_SIZE < n:
+            if _POOL is not None:
+                _POOL.shutdown(wait=True)
+            own = torch.get_num_threads()
+            ready = threading.Barrier(n + 1)
+
+            def one_thread() -> None:
+                torch.get_num_threads()  # torch's per-thread set-up first
+                torch.set_num_threads(1)
+                ready.wait()
+
+            pool = ThreadPoolExecutor(n, thread_name_prefix="bridgelife-predict")
+            futures = [pool.submit(one_thread) for _ in range(n)]  # n distinct threads
+            ready.wait()
+            torch.set_num_threads(own)
+            for f in futures:
+                f.result()
+            _POOL, _POOL_SIZE = pool, n
+        return _POOL
+
+
 def mean_damage_plain(net, x: torch.Tensor, chunk: int, threads: int | None = None):
     """E[D_p] (MPa^m) of one Gaussian network at inputs ``x`` (n, d), shape (n,) float32,
     without gradients; ``threads``: worker threads (default ``torch.get_num_threads()``)."""
@@ -222,17 +271,9 @@ def mean_damage_plain(net, x: torch.Tensor, chunk: int, threads: int | None = No
     if n_workers <= 1:
         work()
     else:
-
-        def one_thread() -> None:  # each worker's operators on its own thread
-            torch.set_num_threads(1)
-            try:
-                work()
-            finally:
-                torch.set_num_threads(own)
-
-        with ThreadPoolExecutor(n_workers) as ex:
-            for fut in [ex.submit(one_thread) for _ in range(n_workers)]:
-                fut.result()
+        pool = _one_thread_pool(n_workers)
+        for fut in [pool.submit(work) for _ in range(n_workers)]:
+            fut.result()
     with torch.inference_mode():  # once over all rows: vectorised, on the caller's threads
         sd = nn.functional.softplus(head[1].sub_(1.0)).mul_(ys).add_(SIGMA_FLOOR[0])
         e = head[0].mul_(ys).add_(yo).add_(sd.mul_(sd), alpha=0.5)

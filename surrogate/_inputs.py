@@ -59,7 +59,12 @@ def _level_index(name: str, values, levels: tuple, out: np.ndarray) -> None:
         matched = np.zeros(len(out), bool)
         code = np.zeros(len(out), np.float32)  # contiguous: one strided copy into out
         for i, lv in enumerate(table):
-            hit = np.asarray(keys == lv, dtype=bool)
+            hit = keys == lv  # a pandas string column's BooleanArray: NA is no match
+            hit = (
+                hit.to_numpy(bool, na_value=False)
+                if hasattr(hit, "to_numpy")
+                else np.asarray(hit, bool)
+            )
             if i:
                 np.add(code, np.float32(i), out=code, where=hit)
             matched |= hit

@@ -312,6 +312,8 @@ class MixtureNet(nn.Module):
                 from ._batch import mean_damage_plain
 
                 return mean_damage_plain(self, x, chunk)
+            if x.shape[0] == 0:
+                return self.mean_damage(x)
             parts = [self.mean_damage(x[i : i + chunk]) for i in range(0, x.shape[0], chunk)]
             return torch.cat(parts) if len(parts) > 1 else parts[0]
 

@@ -223,6 +223,10 @@ def test_encoding_with_many_levels_takes_the_hashing_path():
         (lambda X: X.assign(lane=X.lane.where(X.index != 5, np.nan)), "lane' has 1 NaN"),
         (lambda X: X.assign(lane="left"), r"must hold levels \[0, 1\], got \['left'"),
         (lambda X: X.assign(speed_mps=X.speed_mps.where(X.index != 9, np.inf)), "1 NaN/inf"),
+        (  # a pandas string column compares to a BooleanArray holding NA where it is NA
+            lambda X: X.assign(vehicle=X.vehicle.astype("string").where(X.index != 4, pd.NA)),
+            "1 NaN/missing",
+        ),
     ],
 )
 def test_encoding_refuses_bad_values(change, message):
@@ -270,3 +274,46 @@ def test_large_batches_take_the_batch_path(monkeypatch):
         assert calls == [1]
     assert_allclose(small, ref[:599], rtol=1e-6)
     assert_allclose(large, ref, rtol=1e-5)
+
+
+def test_an_empty_batch_gives_an_empty_answer():
+    net = _net(**NETS["plain, one layer"])
+    with torch.no_grad():
+        assert net.mean_damage_batched(_inputs(0)).shape == (0,)
+
+
+def test_predicting_leaves_every_thread_its_torch_thread_count():
+    """The batch path's workers run torch on one thread each; torch.set_num_threads writes a
+    process-wide default that threads starting meanwhile inherit for good, so it must not be
+    called per prediction: several callers at once, and a thread started after them, all
+    keep the count they had."""
+    import surrogate._batch as batch
+
+    net = _net(**NETS["harmonics, two layers"])
+    x = _inputs(6000, seed=7)
+    ref = mean_damage_plain(net, x, 256, threads=2).numpy()
+    own = torch.get_num_threads()
+    seen, errors = [], []
+
+    def caller():
+        try:
+            for _ in range(3):
+                got = mean_damage_plain(net, x, 256, threads=2).numpy()
+                assert np.array_equal(got, ref)
+            seen.append(torch.get_num_threads())
+        except Exception as e:  # noqa: BLE001 - reported below
+            errors.append(e)
+
+    threads = [threading.Thread(target=caller) for _ in range(4)]
+    for t in threads:
+        t.start()
+    late = []  # threads started while the predictions run, and one after them
+    while any(t.is_alive() for t in threads) or not late:
+        probe = threading.Thread(target=lambda: late.append(torch.get_num_threads()))
+        probe.start()
+        probe.join()
+    for t in threads:
+        t.join()
+    assert not errors
+    assert seen == [own] * 4 and set(late) == {own} and torch.get_num_threads() == own
+    assert batch._POOL is not None and batch._POOL_SIZE >= 2  # made once, kept
