@@ -154,6 +154,11 @@ def _encode_column(k: str, v, levels: tuple | None, out: np.ndarray) -> None:
     if bad.any():
         raise InputError(f"input {k!r} has {int(bad.sum())} NaN/infinite value(s)")
     out[:] = f
+    if not np.isfinite(out).all():  # finite in float64, beyond float32 (the network's)
+        big = f[~np.isfinite(out)]
+        raise InputError(
+            f"input {k!r} has {big.size} value(s) beyond float32's range (e.g. {big[0]:g})"
+        )
 
 
 def check_tensor(x, names: list[str], levels: dict[str, tuple]) -> None:
@@ -171,6 +176,12 @@ def check_tensor(x, names: list[str], levels: dict[str, tuple]) -> None:
     xn = xd.cpu().numpy()
     if not np.isfinite(xn).all():
         raise InputError(f"tensor X has {int((~np.isfinite(xn)).sum())} NaN/infinite value(s)")
+    big = np.abs(xn) > np.finfo(np.float32).max  # finite, but infinite in the network's float32
+    if big.any():
+        raise InputError(
+            f"tensor X has {int(big.sum())} value(s) beyond float32's range "
+            f"(e.g. {float(xn[big][0]):g})"
+        )
     if xn.shape[0] == 0:
         return
     for j, k in enumerate(names):

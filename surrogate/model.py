@@ -457,11 +457,13 @@ class StressSurrogate:
         if not getattr(self.net_, "harmonics", 0) or j is None:
             return
         v = np.asarray(x[:, j].cpu().numpy() if hasattr(x, "cpu") else x[:, j], np.float32)
-        bad = int(np.count_nonzero(~(v > 0)))
+        with np.errstate(divide="ignore", over="ignore"):
+            bad = int(np.count_nonzero(~((v > 0) & np.isfinite(np.float32(1) / v))))
         if bad:
             raise InputError(
-                f"{bad} input row(s) have speed_mps <= 0 (smallest {float(v.min()):g} m/s): "
-                f"this model's speed features (speed_harmonics) need speeds > 0"
+                f"{bad} input row(s) have speed_mps <= 0 or so small that 1/v overflows "
+                f"(smallest {float(v.min()):g} m/s): this model's speed features "
+                f"(speed_harmonics) need speeds > 0"
             )
 
     def _check_thickness(self, x) -> None:

@@ -223,6 +223,7 @@ def test_encoding_with_many_levels_takes_the_hashing_path():
         (lambda X: X.assign(lane=X.lane.where(X.index != 5, np.nan)), "lane' has 1 NaN"),
         (lambda X: X.assign(lane="left"), r"must hold levels \[0, 1\], got \['left'"),
         (lambda X: X.assign(speed_mps=X.speed_mps.where(X.index != 9, np.inf)), "1 NaN/inf"),
+        (lambda X: X.assign(speed_mps=X.speed_mps.where(X.index != 9, 1e39)), "beyond float32"),
         (  # a pandas string column compares to a BooleanArray holding NA where it is NA
             lambda X: X.assign(vehicle=X.vehicle.astype("string").where(X.index != 4, pd.NA)),
             "1 NaN/missing",
@@ -250,6 +251,10 @@ def test_tensor_checks():
     y = x.clone()
     y[1, 0] = float("nan")
     with pytest.raises(InputError, match="1 NaN"):
+        check_tensor(y, NAMES, LEVELS)
+    y = x.double()
+    y[1, 0] = 1e39  # finite in float64, infinite in the network's float32
+    with pytest.raises(InputError, match="1 value.* beyond float32's range"):
         check_tensor(y, NAMES, LEVELS)
 
 

@@ -349,7 +349,7 @@ def test_speed_harmonics_refuse_speeds_at_or_below_zero(harmonic_model, model, r
         ),
         dtype=torch.float32,
     )  # fmt: skip
-    for v in (0.0, -5.0, 1e-46):  # 1e-46 is 0 in float32
+    for v in (0.0, -5.0, 1e-46, 1e-39):  # 1e-46 is 0 in float32; 1 / 1e-39 overflows it
         bad = X.assign(speed_mps=[20.0, v, 20.0, 20.0])
         calls = [
             lambda b=bad: harmonic_model.predict(b),
