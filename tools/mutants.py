@@ -69,7 +69,7 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "kernel-damping",
         "physics/dynamics/_kernel.py",
-        "_st(kk, o + nm + k, _sub(_smul(-c2[k], qd), _smul(om2[k], q)))",
+        "_st(kk, o + nm + k, _sfma(-om2[k], q, _smul(-c2[k], qd)))",
         "_st(kk, o + nm + k, _smul(-om2[k], q))",
         KERNEL_TESTS,
         "bridge modal damping removed (numba kernel)",
@@ -85,8 +85,8 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "kernel-road-slope",
         "physics/dynamics/_kernel.py",
-        "_mul(_ld(ctl, i), _sub(_add(wbd, _ld(vdroad, w)), ud))",
-        "_mul(_ld(ctl, i), _sub(wbd, ud))",
+        "_sub(_add(wbd, _ld(vdroad, w)), ud),",
+        "_sub(wbd, ud),",
         KERNEL_TESTS,
         "road-slope tyre term v dr/dx removed",
     ),
@@ -101,8 +101,8 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "kernel-convective",
         "physics/dynamics/_kernel.py",
-        "wbd, _add(_mul(ph, _ld(yt, nm + k)), _mul(_ld(vdpsi, w * nm + k), q))",
-        "wbd, _mul(ph, _ld(yt, nm + k))",
+        "wbd = _fma(_ld(vdpsi, w * nm + k), q, _fma(ph, _ld(yt, nm + k), wbd))",
+        "wbd = _fma(ph, _ld(yt, nm + k), wbd)",
         KERNEL_TESTS,
         "convective term v dw/dx of the deck velocity removed",
     ),
@@ -117,8 +117,8 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "road-track-mixing",
         "physics/road.py",
-        "r = np.stack([own[0], c * own[0] + s2 * own[-1]])",
-        "r = np.stack([own[0], c * c * own[0] + s2 * own[-1]])",
+        "return c * first + np.sqrt(max(0.0, 1.0 - c * c)) * second",
+        "return c * c * first + np.sqrt(max(0.0, 1.0 - c * c)) * second",
         ROAD_TESTS,
         "right track mixed with c^2 instead of c",
     ),
@@ -126,8 +126,8 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "kernel-stress-residual",
         "physics/dynamics/_kernel.py",
-        "_sub(_ld(sig, d), _mul(p_i, _ld(psi, w * ncol + nm + d)))",
-        "_sub(_ld(sig, d), _smul(0.0, _mul(p_i, _ld(psi, w * ncol + nm + d))))",
+        "_st(sig, d, _fnma(p_i, _ld(psi, w * ncol + nm + d), _ld(sig, d)))",
+        "_st(sig, d, _ld(sig, d))",
         KERNEL_TESTS,
         "residual-flexibility correction of the detail stress removed",
     ),
@@ -176,8 +176,8 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "road-amplitude",
         "physics/road.py",
-        "amp = np.sqrt(2.0 * self.psd(n) * dn)",
-        "amp = np.sqrt(self.psd(n) * dn)",
+        "amp_of[key] = np.sqrt(2.0 * p.psd(n) * dn)",
+        "amp_of[key] = np.sqrt(p.psd(n) * dn)",
         ROAD_TESTS,
         "harmonic amplitude sqrt(phi dn) instead of sqrt(2 phi dn) (Eq. 3)",
     ),
