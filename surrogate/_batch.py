@@ -206,9 +206,9 @@ def _one_thread_pool(n: int) -> ThreadPoolExecutor:
     """
     global _POOL, _POOL_SIZE
     with _POOL_LOCK:
-        if _POOL is None or _POOL_SIZE < n:
-            if _POOL is not None:
-                _POOL.shutdown(wait=True)
+        if _POOL is None or _POOL_SIZE < n:  # a larger pool replaces it; the old one is not
+            # shut down (a caller may still be submitting to it): its idle workers exit when
+            # the last caller lets go of it
             own = torch.get_num_threads()
             ready = threading.Barrier(n + 1)
 

@@ -153,7 +153,8 @@ def _encode_column(k: str, v, levels: tuple | None, out: np.ndarray) -> None:
     bad = ~np.isfinite(f)
     if bad.any():
         raise InputError(f"input {k!r} has {int(bad.sum())} NaN/infinite value(s)")
-    out[:] = f
+    with np.errstate(over="ignore"):  # checked next
+        out[:] = f
     if not np.isfinite(out).all():  # finite in float64, beyond float32 (the network's)
         big = f[~np.isfinite(out)]
         raise InputError(

@@ -215,20 +215,6 @@ def _sub(x, y):
 
 
 @njit(cache=True, inline="always")
-def _mul(x, y):
-    return (
-        x[0] * y[0],
-        x[1] * y[1],
-        x[2] * y[2],
-        x[3] * y[3],
-        x[4] * y[4],
-        x[5] * y[5],
-        x[6] * y[6],
-        x[7] * y[7],
-    )
-
-
-@njit(cache=True, inline="always")
 def _smul(s, x):
     return (s * x[0], s * x[1], s * x[2], s * x[3], s * x[4], s * x[5], s * x[6], s * x[7])
 
