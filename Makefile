@@ -10,6 +10,8 @@ STAMP   := $(VENV)/.installed
 # does not choose the build: on another machine it gets the multi-GB CUDA build from PyPI.
 # There choose the CPU build with its index:
 #   make test TORCH_INDEX="--index-url https://download.pytorch.org/whl/cpu"
+# --no-cache-dir: pip keeps no second copy of the wheels in its cache (a CI run once
+# stopped with "No space left on device" while installing torch).
 TORCH   := torch==2.13.0
 TORCH_INDEX ?=
 
@@ -17,9 +19,9 @@ TORCH_INDEX ?=
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q $(TORCH_INDEX) $(TORCH)
-	$(BIN)/python -m pip install -q -e '.[test]'
+	$(BIN)/python -m pip install -q --no-cache-dir --upgrade pip
+	$(BIN)/python -m pip install -q --no-cache-dir $(TORCH_INDEX) $(TORCH)
+	$(BIN)/python -m pip install -q --no-cache-dir -e '.[test]'
 	touch $(STAMP)
 
 venv: $(STAMP)
