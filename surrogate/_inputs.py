@@ -172,6 +172,10 @@ def check_tensor(x, names: list[str], levels: dict[str, tuple]) -> None:
             f"tensor X must have shape (n, {len(names)}) with columns {names}, got {tuple(x.shape)}"
         )
     xd = x.detach()
+    if xd.dtype == torch.bool or xd.dtype.is_complex:
+        raise InputError(
+            f"tensor X must hold real numbers (a float or integer dtype), got {xd.dtype}"
+        )
     if xd.dtype not in (torch.float32, torch.float64):
         xd = xd.to(torch.float64)
     xn = xd.cpu().numpy()

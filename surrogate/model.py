@@ -431,10 +431,13 @@ class StressSurrogate:
         self.check_fitted()
         if isinstance(X, torch.Tensor):
             check_tensor(X, self.input_names_, self.levels_)
-            self._check_speeds(X.detach())
-            self._check_thickness(X.detach())
+            xd = X.detach()
+            if xd.dtype not in (torch.float32, torch.float64):  # float16, bfloat16, integers:
+                xd = xd.to(torch.float32)  # NumPy has no bfloat16; the network is float32
+            self._check_speeds(xd)
+            self._check_thickness(xd)
             self.n_extrapolated_ = check_box(
-                X.detach().cpu().numpy(),
+                xd.cpu().numpy(),
                 self.input_names_,
                 self.bounds_,
                 self.levels_,

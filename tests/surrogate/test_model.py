@@ -374,6 +374,32 @@ def _tensor_at(t, v):
     return t
 
 
+def test_tensor_dtypes(harmonic_model, runs):
+    """Half-precision and integer tensors are numbers the float32 network takes (bfloat16
+    raised NumPy's TypeError in the speed check, which has no bfloat16), with gradients;
+    bool and complex tensors are refused with one line (they were taken silently: the
+    imaginary part dropped, True read as 1)."""
+    b = harmonic_model.bounds_
+    pen = 2.0 ** np.floor(np.log2(b["penetration_um"][1]))  # a power of two in the box
+    phi = float(np.ceil(b["log_phi_n0"][0]))
+    # small integers and powers of two: exact in bfloat16 (8-bit mantissa) and float16
+    t = torch.tensor([[16.0, phi, 0.0, 0, 0], [20.0, phi, pen, 1, 1], [24.0, phi, pen, 0, 1]],
+                     dtype=torch.float64)  # fmt: skip
+    ref = harmonic_model.predict(t.to(torch.float32)).detach().numpy()
+    for dt in (torch.float16, torch.bfloat16, torch.int64):
+        x = t.to(dt)
+        assert torch.equal(x.to(torch.float64), t), dt  # the same numbers in every dtype
+        got = harmonic_model.predict(x)
+        assert_allclose(got.detach().numpy(), ref, rtol=1e-6, err_msg=str(dt))
+        if dt.is_floating_point:
+            xg = x.clone().requires_grad_(True)
+            harmonic_model.predict(xg).sum().backward()
+            assert xg.grad is not None and xg.grad.dtype == dt and bool(xg.grad[:, 0].ne(0).all())
+    for dt in (torch.bool, torch.complex64):
+        with pytest.raises(InputError, match=f"real numbers.*{dt}"):
+            harmonic_model.predict(t.to(dt))
+
+
 def test_batched_prediction_with_harmonics_equals_one_pass(harmonic_model, runs):
     """The fast batch path applies the same speed features as mean_damage."""
     _, _, ref, batched, frame = _one_pass_and_batched(harmonic_model, runs)
