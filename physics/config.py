@@ -93,8 +93,10 @@ class RoadConfig:
         phi_n0: float | None = None,
         bump_height_m: float | None = None,
         seed: int | None = None,
+        antithetic: bool = False,
     ) -> RoadProfile:
-        """The road profile, with optional overrides (e.g. from the command line)."""
+        """The road profile, with optional overrides (e.g. from the command line);
+        ``antithetic``: the antithetic road of ``seed`` (:class:`physics.road.RoadProfile`)."""
         if phi_n0 is None:
             if road_class is not None:
                 phi_n0 = RoadProfile.from_class(road_class).phi_n0
@@ -117,6 +119,7 @@ class RoadConfig:
             coherence=self.coherence,
             bumps=bumps,
             seed=seed,
+            antithetic=antithetic,
         )
 
 

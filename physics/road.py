@@ -18,6 +18,17 @@ profile of the same PSD: ``r_R = c r_L + sqrt(1 - c^2) r_indep``.
 
 Bumps are raised-cosine humps ``h (1 - cos(2 pi s / l)) / 2`` over a length l
 (an expansion-joint bump or a pothole with negative height), added on top.
+
+An *antithetic* profile (``RoadProfile(antithetic=True)``) is the random profile of its
+seed negated, both tracks, elevations and slopes (every phase shifted by pi), with the
+bumps added unchanged afterwards. Its spectrum rows are negated before the inverse FFT,
+which is exact in floating point, so its tracks are exactly ``bumps - (plain - bumps)``.
+The pair (plain, antithetic) of one seed is the classic antithetic-variates
+variance reduction (Hammersley & Morton 1956, "A new Monte Carlo technique: antithetic
+variates", Proc. Camb. Phil. Soc. 52, 449): where the response is close to linear in the
+road (smooth roads, no lift-off) the two responses' deviations from their mean are
+strongly negatively correlated, so the pair's mean is far less noisy than two
+independent runs' mean.
 """
 
 from __future__ import annotations
@@ -127,6 +138,11 @@ class RoadProfile:
     coherence : correlation between the two wheel tracks in [0, 1].
     bumps : discrete irregularities, bridge coordinates (x = 0 at the entrance joint).
     seed : seed of the random phases (``None`` draws from fresh entropy).
+    antithetic : draw the antithetic road of the seed: exactly the negated random profile
+        of ``antithetic=False`` (both tracks, elevation and slope; every phase + pi),
+        bumps added unchanged. Marginally it is a draw of the same random road; paired
+        with the plain road of the same seed it reduces the variance of a mean response
+        (antithetic variates), most where the response is near-linear in the road.
     """
 
     phi_n0: float = 0.0
@@ -135,8 +151,11 @@ class RoadProfile:
     coherence: float = 1.0
     bumps: tuple[Bump, ...] = field(default_factory=tuple)
     seed: int | None = None
+    antithetic: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.antithetic, bool):
+            raise InputError(f"antithetic must be True or False, got {self.antithetic!r}")
         non_negative("phi_n0", self.phi_n0, "m³/cycle")
         if self.phi_n0 > MAX_PHI_N0:
             raise InputError(
@@ -184,7 +203,10 @@ class RoadProfile:
 
     def _tracks(self, x: np.ndarray, own: np.ndarray, d_own: np.ndarray):
         """Both wheel tracks from the independent draws ``own`` (1 or 2 rows) and their
-        slopes: left = draw 0, right = c draw 0 + sqrt(1 - c^2) draw 1; then the bumps."""
+        slopes: left = draw 0, right = c draw 0 + sqrt(1 - c^2) draw 1 (both negated when
+        ``antithetic``); then the bumps."""
+        if self.antithetic:
+            own, d_own = -own, -d_own
         c = self.coherence
         r = np.stack([own[0], _right_track(c, own[0], own[-1])])
         dr = np.stack([d_own[0], _right_track(c, d_own[0], d_own[-1])])
@@ -377,7 +399,10 @@ def _fill(profiles, rows, k, n, shift, amps, thetas, n_fft, r, dr, *, workers: i
     """Tracks of the roads ``rows`` (one band) into ``r``, ``dr`` by one inverse FFT.
 
     x_j = sum_k a_k cos(2 pi k j / N + phase_k) is irfft of X_k = (N / 2) a_k e^(i phase_k);
-    a road draws a second profile only when it is mixed in (coherence < 1).
+    a road draws a second profile only when it is mixed in (coherence < 1). An antithetic
+    road's rows are negated (phases + pi): negation is exact in floating point and every
+    step of the inverse FFT commutes with it, so its tracks are exactly the plain ones
+    negated.
     """
     second = [i for i in rows if profiles[i].coherence != 1.0]
     n_own = len(rows) + len(second)  # elevation rows: every road's first draw, then seconds
@@ -385,6 +410,8 @@ def _fill(profiles, rows, k, n, shift, amps, thetas, n_fft, r, dr, *, workers: i
     amp = np.array([amps[i] for i in rows + second])
     theta = np.array([thetas[i][0] for i in rows] + [thetas[i][1] for i in second])
     ph = amp * np.exp(1j * (theta + shift)) * (n_fft / 2)
+    anti = [j for j, i in enumerate(rows + second) if profiles[i].antithetic]
+    ph[anti] = -ph[anti]
     cols = slice(int(k[0]), int(k[-1]) + 1)  # k is a run of whole numbers
     spec[:n_own, cols] = ph
     spec[n_own : 2 * n_own, cols] = ph * (2j * np.pi * n)
@@ -422,6 +449,8 @@ class RoadRealisation:
 
     ``r`` and ``dr`` have shape (2, n_points) (left, right track); ``elevation``
     evaluates the same profile at arbitrary points by the direct sum of Eq. (3).
+    ``phases`` are the seed's drawn phases; for an antithetic ``profile`` the profile is
+    the negated sum (phases + pi), which ``elevation`` evaluates.
     """
 
     profile: RoadProfile
