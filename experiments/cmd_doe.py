@@ -122,7 +122,12 @@ def _doe_run(args) -> int:
     )
     space = DesignSpace.from_scenario(sc, doe)
     design = space.design(
-        doe.n_points, doe.replicates, method=doe.method, seed=doe.seed, edges=doe.edges
+        doe.n_points,
+        doe.replicates,
+        method=doe.method,
+        seed=doe.seed,
+        edges=doe.edges,
+        antithetic_below_phi_n0=doe.antithetic_below_phi_n0,
     )
     with RunStore(args.store, physics_model_version(sc)) as st:
         if args.augment:
@@ -189,11 +194,13 @@ def _check_run_options(args) -> None:
 
 
 def _augmented(space, doe, store, design, k: int):
-    """K D-optimal new points, given the stored and designed points, with replicates."""
+    """K D-optimal new points, given the stored and designed points, with replicates (and
+    their antithetic partners under ``[doe] antithetic_below_phi_n0``)."""
     from surrogate.augment import augment_design
+    from surrogate.design import add_antithetic
 
     have = store.to_frame()
-    return augment_design(
+    new = augment_design(
         space,
         design if have.empty else have,
         k,
@@ -202,6 +209,9 @@ def _augmented(space, doe, store, design, k: int):
         first_point_id=int(max(design.point_id.max(), -1 if have.empty else have.point_id.max()))
         + 1,
     )
+    if doe.antithetic_below_phi_n0 is None:
+        return new
+    return add_antithetic(new, doe.antithetic_below_phi_n0, doe.replicates)
 
 
 def add_parser(sub):

@@ -77,6 +77,7 @@ class TrainData:
     data_hash: str
     n_runs: int
     n_points: int
+    antithetic: np.ndarray | None = None  # (n,) 1 for antithetic partner runs, or None
 
 
 def _ok_rows(df):
@@ -234,8 +235,9 @@ def prepare_training(model, df, warm_start=None) -> TrainData:
         else [repr(r) for r in zip(*(df[c].tolist() for c in names), y_d.tolist(), strict=True)]
     )
     data_hash = hashlib.sha256("\n".join(sorted(run_keys)).encode()).hexdigest()
+    anti = df["antithetic"].fillna(0).to_numpy(int) if "antithetic" in df else None
     return TrainData(
-        names, levels, bounds, x, y_d, y_n, groups, keys, version, data_hash, n, len(keys)
+        names, levels, bounds, x, y_d, y_n, groups, keys, version, data_hash, n, len(keys), anti
     )
 
 
@@ -490,7 +492,7 @@ def _fit_spread_scale(net, x, yd) -> float:
 
 def _holdout_metrics(model, net, data: TrainData, mask: np.ndarray) -> dict:
     """Metrics of the split network on its held-out design points, per lane and per
-    (lane, vehicle)."""
+    (lane, vehicle) (point-level metrics without antithetic partner runs)."""
     from .validation import evaluate_arrays
 
     net.eval()
@@ -504,7 +506,8 @@ def _holdout_metrics(model, net, data: TrainData, mask: np.ndarray) -> dict:
         data.levels,
         float(model.m),
     )
+    anti = None if data.antithetic is None else data.antithetic[mask]
     return {
-        "by_lane": evaluate_arrays(*args),
-        "by_lane_vehicle": evaluate_arrays(*args, by=("lane", "vehicle")),
+        "by_lane": evaluate_arrays(*args, antithetic=anti),
+        "by_lane_vehicle": evaluate_arrays(*args, by=("lane", "vehicle"), antithetic=anti),
     }

@@ -6,6 +6,9 @@ twice the mean C(t) at the end of the service life, phi(n0) over the good to
 poor classes. ``edge_weight`` (with ``edge_shape``) draws chosen continuous inputs
 denser toward the ends of their ranges (:class:`surrogate.design.EdgeDensity`); the
 fresh validation DOE of ``[surrogate]`` stays uniform over the same box.
+``antithetic_below_phi_n0`` adds, for every design point smoother than it, an
+antithetic partner run of each replicate (the same seed, the negated road: see
+:meth:`surrogate.design.DesignSpace.design`); the validation DOE has none.
 """
 
 from __future__ import annotations
@@ -59,6 +62,14 @@ class DoeConfig:
         toward both ends (:class:`surrogate.design.EdgeDensity`); empty (the default):
         uniform. The penetration's ``corrosion_levels`` snapping applies after it.
     edge_shape : a in (0, 1) of that Beta(a, a) (0.5: the arcsine law).
+    antithetic_below_phi_n0 : phi(n0) threshold, m³/cycle (None, the default: off). Each
+        design point whose phi(n0) lies below it gets, for each replicate r, a partner run
+        ``replicates + r`` on the antithetic road of r's seed (the same random profile
+        negated, :class:`physics.road.RoadProfile`). On smooth roads the response is
+        nearly linear in the road, so the pair's ln D_p deviations are strongly negatively
+        correlated (about -0.95 below ln phi(n0) = -13 at lane 0, -0.6 at -12..-11; positive
+        on rough roads, where the tyres lift off): a partner is worth several independent
+        runs there.
     """
 
     n_points: int = 256
@@ -75,9 +86,18 @@ class DoeConfig:
     chunk_size: int = 64
     edge_weight: tuple[tuple[str, float], ...] = ()
     edge_shape: float = 0.5
+    antithetic_below_phi_n0: float | None = None
 
     def __post_init__(self) -> None:
         self._check_edges()
+        a = self.antithetic_below_phi_n0
+        if a is not None:
+            if isinstance(a, bool) or not isinstance(a, NUMBER) or not (np.isfinite(a) and a > 0):
+                raise InputError(
+                    f"antithetic_below_phi_n0 must be a positive finite phi(n0) in m³/cycle "
+                    f"(or absent: off), got {a!r}"
+                )
+            object.__setattr__(self, "antithetic_below_phi_n0", float(a))
         if int(self.n_points) < 1:
             raise InputError(f"n_points must be >= 1, got {self.n_points}")
         if int(self.replicates) < 1:
@@ -173,6 +193,7 @@ class DoeConfig:
             "chunk_size": (int,),
             "edge_weight": (dict,),
             "edge_shape": NUMBER,
+            "antithetic_below_phi_n0": NUMBER,
         }
         check_table(table, "doe", allowed)
         for k, v in table.items():

@@ -21,6 +21,14 @@ functions", Ann. Stat. 25, 1541; the transform: Devroye 1986, "Non-Uniform Rando
 Variate Generation", Sec. II.2). The box is the same; only the density of the
 points inside it moves toward the edges, where a network has support on one side
 only.
+
+Optionally (``[doe] antithetic_below_phi_n0``) every point smoother than a threshold
+gets, for each replicate ``r``, a partner run ``replicates + r`` with the same seed on
+the antithetic road (:class:`physics.road.RoadProfile` ``antithetic``: the random
+profile of that seed negated). Each run is marginally a correct draw of the road, so a
+model trains on all of them; but the pair is negatively correlated where the response
+is near-linear in the road, so within-point replicate variances must leave the partners
+out (:mod:`surrogate.validation`).
 """
 
 from __future__ import annotations
@@ -35,7 +43,7 @@ from scipy.stats import qmc
 
 from physics.errors import InputError
 
-__all__ = ["Variable", "DesignSpace", "EdgeDensity", "replicate_seed"]
+__all__ = ["Variable", "DesignSpace", "EdgeDensity", "replicate_seed", "add_antithetic"]
 
 
 @dataclass(frozen=True)
@@ -232,11 +240,17 @@ class DesignSpace:
         method: str = "sobol",
         seed: int = 0,
         edges: dict | None = None,
+        antithetic_below_phi_n0: float | None = None,
+        phi_n0: float | None = None,
     ):
         """``n`` points times ``replicates``: DataFrame with ``point_id, replicate, seed``.
 
         ``edges``: name -> :class:`EdgeDensity` of continuous inputs drawn denser toward
         the ends of their ranges (``DoeConfig.edges``; None or empty: uniform).
+        ``antithetic_below_phi_n0`` (m³/cycle; None: off): antithetic partner runs for the
+        points below it and a column ``antithetic`` (0/1), see :func:`add_antithetic`;
+        ``phi_n0`` is the roughness of every point when the space does not vary
+        ``log_phi_n0``. Without it the design (its rows and seeds) is as before.
         """
         import pandas as pd
 
@@ -254,6 +268,8 @@ class DesignSpace:
             replicate_seed(self.point_values(row), int(row.replicate), seed)
             for row in out.itertuples(index=False)
         ]
+        if antithetic_below_phi_n0 is not None:
+            out = add_antithetic(out, antithetic_below_phi_n0, int(replicates), phi_n0=phi_n0)
         return out
 
     def point_values(self, row) -> dict:
@@ -264,6 +280,46 @@ class DesignSpace:
             x = get(v.name)
             out[v.name] = _level(x) if v.categorical else float(x)
         return out
+
+
+def add_antithetic(design, below_phi_n0: float, replicates: int, *, phi_n0: float | None = None):
+    """A design with antithetic partner runs for its smooth-road points.
+
+    Every point whose phi(n0) (``exp(log_phi_n0)``, else ``phi_n0``) lies below
+    ``below_phi_n0`` gets, for each replicate ``r < replicates``, one more row: replicate
+    ``replicates + r``, the seed of replicate ``r`` and ``antithetic = 1`` (its run is on
+    the negated road of that seed). Rows come back sorted by point and replicate, with a
+    column ``antithetic`` (int 0/1; the design's own rows keep theirs, else 0).
+
+    Parameters
+    ----------
+    design : DataFrame with ``point_id, replicate, seed`` and ``log_phi_n0`` (or ``phi_n0``).
+    below_phi_n0 : threshold, m³/cycle, > 0.
+    replicates : the design's replicates per point (the partners' indices follow them).
+    phi_n0 : roughness of every point when the design has no ``log_phi_n0``, m³/cycle.
+    """
+    import pandas as pd
+
+    thr = below_phi_n0
+    if isinstance(thr, bool) or not (isinstance(thr, (int, float)) and np.isfinite(thr) and thr > 0):
+        raise InputError(f"antithetic_below_phi_n0 must be a positive finite number, got {thr!r}")
+    if "log_phi_n0" in design:
+        phi = np.exp(design["log_phi_n0"].to_numpy(float))
+    elif phi_n0 is not None:
+        phi = np.full(len(design), float(phi_n0))
+    else:
+        raise InputError(
+            "antithetic partners need each point's phi(n0): the design has no log_phi_n0 "
+            "and no fixed phi_n0 was given"
+        )
+    out = design.copy()
+    own = out["antithetic"] if "antithetic" in out else pd.Series(0, index=out.index)
+    out["antithetic"] = own.astype(int)
+    base = out[(phi < float(thr)) & (out["antithetic"] == 0) & (out["replicate"] < replicates)]
+    partners = base.assign(replicate=base["replicate"] + int(replicates), antithetic=1)
+    return pd.concat([out, partners], ignore_index=True).sort_values(
+        ["point_id", "replicate"], ignore_index=True
+    )
 
 
 def _level(x):

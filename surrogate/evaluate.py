@@ -200,7 +200,8 @@ def evaluate_runs(scenario, runs: list[dict], lane: int = 0) -> list[dict]:
 
     Each run's ``inputs`` hold ``speed_mps, log_phi_n0, penetration_um, vehicle, lane`` and
     optionally ``bump_height_m, lateral_offset_m`` (else the scenario's, see
-    :class:`RunSettings`); ``seed`` seeds its road phases. ``lane`` is the lane of runs
+    :class:`RunSettings`) and ``antithetic`` (1: the antithetic road of its seed, the
+    negated random profile; not a design variable); ``seed`` seeds its road phases. ``lane`` is the lane of runs
     whose inputs do not name one. ``scenario`` may also be its :class:`RunSettings`.
     A batch that fails is retried run by run, so one bad run fails alone.
     """
@@ -266,6 +267,7 @@ def _simulate(settings: RunSettings, bridge, runs: list[dict], lane: int) -> lis
                 phi_n0=float(np.exp(inp["log_phi_n0"])),
                 bump_height_m=float(inp.get("bump_height_m", height)),
                 seed=r["seed"],
+                antithetic=bool(inp.get("antithetic", 0)),
             )
         )
         name = inp["vehicle"]

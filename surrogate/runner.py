@@ -96,14 +96,31 @@ def _design_inputs(row: dict, names: list[str], lane: int) -> dict:
 
     out = {k: conv(k, row[k]) for k in names}
     out.setdefault("lane", int(lane))
+    if row.get("antithetic", 0) == 1:  # only partner runs carry it: other keys unchanged
+        out["antithetic"] = 1
     return out
+
+
+def _check_antithetic(design) -> None:
+    """A design's ``antithetic`` column, when it has one, holds only 0 and 1."""
+    if "antithetic" not in design:
+        return
+    col = design["antithetic"]
+    bad = col[~col.isin([0, 1]) | col.isna()]
+    if len(bad):
+        raise InputError(
+            f"design column antithetic must hold 0 or 1, got {bad.iloc[0]!r} "
+            f"({len(bad)} row(s))"
+        )
 
 
 def pending_runs(design, names: list[str], store, *, lane: int = 0) -> list[dict]:
     """Rows of ``design`` whose run is not yet stored as successful, with their keys.
 
     A run's inputs are the design variables ``names`` plus ``lane`` (the design's, else
-    ``lane``), so the run key always holds the lane. Rows repeating a key appear once.
+    ``lane``), so the run key always holds the lane, and ``"antithetic": 1`` for a row
+    whose ``antithetic`` column is 1 (a partner run on the negated road of its seed; other
+    runs' inputs and keys do not mention it). Rows repeating a key appear once.
     """
     from .store import run_key
 
@@ -119,6 +136,7 @@ def pending_runs(design, names: list[str], store, *, lane: int = 0) -> list[dict
     absent = [n for n in (*names, "seed", "point_id", "replicate") if n not in design]
     if absent:
         raise InputError(f"design has no column(s) {absent}")
+    _check_antithetic(design)
     done = store.done_keys()
     out, seen = [], set()
     for row in design.to_dict("records"):
@@ -351,7 +369,8 @@ def run_validation_doe(scenario, path, *, config=None, progress: bool = False):
         return None
     doe = DoeConfig.from_scenario(scenario)
     space = DesignSpace.from_scenario(scenario, doe)
-    # uniform over the box, whatever [doe] edge_weight makes of the training design
+    # uniform over the box and without antithetic partners (its point metrics would leave
+    # them out), whatever [doe] edge_weight and antithetic_below_phi_n0 make of training
     design = space.design(
         cfg.validation_points, cfg.validation_replicates, method="sobol", seed=cfg.validation_seed
     )

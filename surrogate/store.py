@@ -442,7 +442,10 @@ class RunStore:
     # -- export ----------------------------------------------------------------------------
     @_sqlite_errors
     def to_frame(self, *, include_failed: bool = False):
-        """All runs as a pandas DataFrame: inputs and outputs expanded into columns."""
+        """All runs as a pandas DataFrame: inputs and outputs expanded into columns.
+
+        When any run is an antithetic partner (``"antithetic": 1`` in its inputs), the
+        frame has an int column ``antithetic``: 1 for those, 0 for the others."""
         import pandas as pd
 
         q = (
@@ -470,7 +473,10 @@ class RunStore:
                     "created_utc": created,
                 }
             )
-        return pd.DataFrame(rows)
+        df = pd.DataFrame(rows)
+        if "antithetic" in df:
+            df["antithetic"] = df["antithetic"].fillna(0).astype(int)
+        return df
 
     def export_parquet(self, path: str | Path) -> int:
         """Write the successful runs to a parquet file; returns the row count."""

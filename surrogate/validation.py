@@ -24,6 +24,15 @@ is judged per lane (the lane split would inflate any pooled R²) by
 
 Every metric is computed within a lane (and, in addition, within each (lane, vehicle)
 pair), never pooled across them.
+
+Antithetic partner runs (``antithetic == 1``, ``[doe] antithetic_below_phi_n0``: the
+negated road of another replicate's seed) are negatively correlated with their plain
+replicate, so the within-point sample variance of a point with partners underestimates
+the single-run noise and misstates the standard error of its mean. The point-level
+metrics (ybar_j, s_j^2, se_j and everything built on them: z, mean z^2, the R²s, the
+RMSEs, bias, the variances, the relative errors of E[D_p]; :func:`residual_table`) use
+only the plain runs; the per-run metrics (NLL, coverage) and ``n_runs`` use every run,
+each being marginally a correct draw of the road.
 """
 
 from __future__ import annotations
@@ -78,10 +87,14 @@ def point_standard_errors(n: np.ndarray, s2: np.ndarray) -> tuple[np.ndarray, fl
     return np.where((n >= _MIN_REPS_OWN_SE) & multi, s2, pooled) / n, pooled
 
 
-def _point_table(y, groups, mu_hat, damage_hat):
+def _point_table(y, groups, mu_hat, damage_hat, plain=None):
+    """Per design point: replicate count, mean and variance of the runs where ``plain``
+    (all runs when None), the prediction, the mean D_p and the predicted E[D_p]."""
     import pandas as pd
 
     f = pd.DataFrame({"g": groups, "y": y, "mu": mu_hat, "d": np.exp(y), "dh": damage_hat})
+    if plain is not None:
+        f = f[np.asarray(plain, bool)]
     g = f.groupby("g")
     return {
         "n": g.y.count().to_numpy().astype(float),
@@ -113,7 +126,20 @@ def _mean_metrics(t: dict) -> dict:
     }
 
 
-def point_metrics(y, groups, mu_hat, logpdf, pit, damage_hat) -> dict:
+def _plain(antithetic, n: int):
+    """Mask of the plain (non-antithetic) runs, or None when every run is plain."""
+    if antithetic is None:
+        return None
+    a = np.asarray(antithetic)
+    if a.shape != (n,):
+        from physics.errors import InputError
+
+        raise InputError(f"antithetic must have one flag per run, shape ({n},), got {a.shape}")
+    plain = a == 0
+    return None if plain.all() else plain
+
+
+def point_metrics(y, groups, mu_hat, logpdf, pit, damage_hat, antithetic=None) -> dict:
     """Metrics of one lane's runs (see the module docstring for each).
 
     Parameters
@@ -124,6 +150,9 @@ def point_metrics(y, groups, mu_hat, logpdf, pit, damage_hat) -> dict:
     logpdf : predictive log density of each run's ln D_p, shape (n,).
     pit : predictive CDF at each run's ln D_p, shape (n,).
     damage_hat : predicted E[D_p] (MPa^m) at each run's point, shape (n,).
+    antithetic : 1 for an antithetic partner run, 0 otherwise, shape (n,), or None (all
+        plain): the point-level metrics (everything but n_runs, nll and the coverages)
+        use only the plain runs.
 
     Returns
     -------
@@ -132,7 +161,7 @@ def point_metrics(y, groups, mu_hat, logpdf, pit, damage_hat) -> dict:
     between_point_var, damage_mean_rel_error (1 - mean Dbar/Dhat, unbiased),
     damage_mean_abs_rel_error, nll, coverage_50, coverage_90.
     """
-    t = _point_table(y, groups, mu_hat, damage_hat)
+    t = _point_table(y, groups, mu_hat, damage_hat, _plain(antithetic, len(y)))
     out = {
         "n_points": int(len(t["n"])),
         "n_runs": int(len(y)),
@@ -147,7 +176,7 @@ def point_metrics(y, groups, mu_hat, logpdf, pit, damage_hat) -> dict:
     return {k: _finite(v) if isinstance(v, float) else v for k, v in out.items()}
 
 
-def grouped_metrics(labels: dict, y, groups, mu, logpdf, pit, dhat) -> dict:
+def grouped_metrics(labels: dict, y, groups, mu, logpdf, pit, dhat, antithetic=None) -> dict:
     """:func:`point_metrics` within each combination of the label columns.
 
     Parameters
@@ -155,6 +184,7 @@ def grouped_metrics(labels: dict, y, groups, mu, logpdf, pit, dhat) -> dict:
     labels : name -> label of each run, shape (n,) each, e.g. ``{"lane": lanes}`` or
         ``{"lane": lanes, "vehicle": vehicles}``.
     y, groups, mu, logpdf, pit, dhat : as in :func:`point_metrics`, shape (n,) each.
+    antithetic : as in :func:`point_metrics`, shape (n,), or None.
 
     Returns
     -------
@@ -164,11 +194,12 @@ def grouped_metrics(labels: dict, y, groups, mu, logpdf, pit, dhat) -> dict:
 
     lab = pd.DataFrame({k: np.asarray(v) for k, v in labels.items()})
     arrays = [np.asarray(a) for a in (y, groups, mu, logpdf, pit, dhat)]
+    anti = None if antithetic is None else np.asarray(antithetic)
     out = {}
     for key, idx in lab.groupby(list(lab.columns), sort=True).indices.items():
         key = key if isinstance(key, tuple) else (key,)
         name = "/".join(f"{c}_{v}" for c, v in zip(lab.columns, key, strict=True))
-        out[name] = point_metrics(*(a[idx] for a in arrays))
+        out[name] = point_metrics(*(a[idx] for a in arrays), None if anti is None else anti[idx])
     return out
 
 
@@ -177,7 +208,9 @@ def _labels(by, x, names, levels) -> dict:
     return {c: np.asarray(levels[c])[x[:, names.index(c)].round().astype(int)] for c in by}
 
 
-def evaluate_arrays(net, x, y_d, y_n, groups, names, levels, m: float, *, by=("lane",)) -> dict:
+def evaluate_arrays(
+    net, x, y_d, y_n, groups, names, levels, m: float, *, by=("lane",), antithetic=None
+) -> dict:
     """Metrics of a network (:class:`surrogate._net.MixtureNet`) on encoded runs.
 
     Parameters
@@ -186,6 +219,7 @@ def evaluate_arrays(net, x, y_d, y_n, groups, names, levels, m: float, *, by=("l
     y_n : unused (kept for the call sites); groups : design point of each run (n,);
     names, levels : the model's input names and levels; m : S-N slope.
     by : categorical inputs whose combinations the metrics are computed within.
+    antithetic : antithetic-partner flag of each run (n,), or None (see :func:`point_metrics`).
     """
     import torch
 
@@ -201,7 +235,9 @@ def evaluate_arrays(net, x, y_d, y_n, groups, names, levels, m: float, *, by=("l
     mu = mom["log_damage_mean"].double().numpy()
     dh = mom["damage_mean"].double().numpy()
     lab = _labels(by, x, names, levels)
-    return grouped_metrics(lab, np.asarray(y_d, float), np.asarray(groups), mu, lp, pit, dh)
+    return grouped_metrics(
+        lab, np.asarray(y_d, float), np.asarray(groups), mu, lp, pit, dh, antithetic
+    )
 
 
 def _ok(df):
@@ -214,7 +250,8 @@ def evaluate(model, df, *, by=("lane",)) -> dict:
     Parameters
     ----------
     model : a fitted StressSurrogate, or a baseline with ``predict_log``.
-    df : runs (only status 'ok' rows are used).
+    df : runs (only status 'ok' rows are used); with an ``antithetic`` column, the
+        point-level metrics leave its partner runs out (see the module docstring).
     by : categorical inputs whose combinations the metrics are computed within:
         ``("lane",)`` (keys ``lane_0``...) or ``("lane", "vehicle")``
         (keys ``lane_0/vehicle_hs20``...).
@@ -224,14 +261,16 @@ def evaluate(model, df, *, by=("lane",)) -> dict:
     df = _ok(df)
     y, _ = log_targets(df, model.m_)
     groups = point_groups(df, model.input_names_)
+    anti = df["antithetic"].fillna(0).to_numpy() if "antithetic" in df else None
     X = df[model.input_names_]
     if hasattr(model, "net_"):
         from ._inputs import encode_inputs
 
         x, _ = encode_inputs(X, model.input_names_, model.levels_)
         return evaluate_arrays(
-            model.net_, x, y, None, groups, model.input_names_, model.levels_, model.m_, by=by
-        )
+            model.net_, x, y, None, groups, model.input_names_, model.levels_, model.m_,
+            by=by, antithetic=anti,
+        )  # fmt: skip
     mu, sd = model.predict_log(X)
     from scipy.stats import norm
 
@@ -239,7 +278,7 @@ def evaluate(model, df, *, by=("lane",)) -> dict:
     pit = norm.cdf(y, mu, sd)
     dh = np.exp(mu + 0.5 * sd**2)
     lab = {c: df[c].to_numpy() for c in by}
-    return grouped_metrics(lab, y, groups, mu, lp, pit, dh)
+    return grouped_metrics(lab, y, groups, mu, lp, pit, dh, anti)
 
 
 def pit_values(model, df) -> np.ndarray:
@@ -259,13 +298,16 @@ def residual_table(model, df):
 
     ``z`` uses the standard error of :func:`point_metrics` (own variance with 8 or more
     replicates, else the lane's pooled within-point variance), so its mean square per
-    lane equals that lane's ``mean_z2``.
+    lane equals that lane's ``mean_z2``; like it, the table leaves antithetic partner runs
+    (``antithetic == 1``) out.
     """
     import pandas as pd
 
     from ._train import log_targets
 
     df = _ok(df)
+    if "antithetic" in df:
+        df = df[df["antithetic"].fillna(0) == 0]
     y, _ = log_targets(df, model.m_)
     f = df[model.input_names_].copy()
     f["y"] = y
