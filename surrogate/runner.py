@@ -109,7 +109,7 @@ def _check_antithetic(design) -> None:
     bad = col[~col.isin([0, 1]) | col.isna()]
     if len(bad):
         raise InputError(
-            f"design column antithetic must hold 0 or 1, got {bad.iloc[0]!r} "
+            f"design column antithetic must hold 0 or 1, got {bad.tolist()[0]!r} "
             f"({len(bad)} row(s))"
         )
 
