@@ -19,6 +19,13 @@ epochs: ``metrics_["holdout_info"]`` says so. The reference is a validation DOE 
 fresh points (:func:`surrogate.validation.evaluate`). On a warm start only points the
 previous model was never trained on (``trained_points_``) are held out.
 
+Antithetic partner runs (``[doe] antithetic_below_phi_n0``; a store export's column
+``antithetic``) are not an input: ``fit`` ignores the column like the other extra
+columns and trains on every run (each is marginally a correct draw of the road); a
+partner shares its point, so it is held out with it; the point-level held-out metrics
+leave partners out (their within-point variance would be wrong, see
+:mod:`surrogate.validation`).
+
 Choice of the output form (quick preset, held-out design points, NLL of ln D_p per run,
 lane 0 / lane 1): on 2,048 runs (150 epochs, 64x64) gaussian 0.093 / 0.023, mixture of
 3 0.096 / 0.022, ensemble of 5 0.091 / 0.012; on 8,192 runs (300 epochs) gaussian

@@ -182,6 +182,22 @@ MUTANTS: tuple[Mutant, ...] = (
         "harmonic amplitude sqrt(phi dn) instead of sqrt(2 phi dn) (Eq. 3)",
     ),
     Mutant(
+        "road-antithetic-not-negated",
+        "physics/road.py",
+        "ph[anti] = -ph[anti]",
+        "ph[anti] = ph[anti]",
+        ("tests/physics/test_road_antithetic.py",),
+        "an antithetic road is the plain road of its seed (spectrum rows not negated)",
+    ),
+    Mutant(
+        "antithetic-partners-not-left-out",
+        "surrogate/validation.py",
+        "return None if plain.all() else plain",
+        "return None",
+        ("tests/surrogate/test_antithetic.py",),
+        "point-level validation metrics use antithetic partner runs",
+    ),
+    Mutant(
         "bump-slope",
         "physics/road.py",
         "dr = np.where(inside, np.pi * self.height_m / self.length_m * np.sin(2 * np.pi * s), 0.0)",
