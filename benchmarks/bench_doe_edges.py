@@ -1,15 +1,16 @@
-"""Does a training DOE denser toward the edges of the box make the surrogate more accurate?
+"""Which training DOE makes the surrogate most accurate: edge densities, antithetic partners?
 
 Default scenario (``experiments/configs/paper.toml``, its ``[doe]`` and ``[surrogate]``).
-For each ``--setting`` (a name and the ``[doe] edge_weight`` pairs, or range overrides)
-and each ``--seeds`` design seed: the scenario's DOE (8,192 runs) with that setting, the
-surrogate trained on it, and scored on
+For each ``--setting`` (a name and overrides of ``[doe]``: ``edge_weight`` pairs, ranges,
+``n_points``, ``antithetic_below_phi_n0``) and each ``--seeds`` design seed: the scenario's
+DOE with that setting, the surrogate trained on it, and scored on
 
 1. the report's validation DOE ("R": ``[surrogate] validation_points`` x
    ``validation_replicates`` fresh Sobol' points at ``validation_seed``, uniform over the
-   box whatever the setting, as ``bridgelife train`` and the report run it): mean z^2 of the
-   mean ln D_p, noise-corrected R^2, single-run coverage, per lane; and mean z^2 by quartile
-   of the speed, the penetration and ln phi(n0), where the edge error shows;
+   box whatever the setting, as ``bridgelife train`` and the report run it), and on one
+   more such DOE per ``--validation-seeds`` entry: mean z^2 of the
+   mean ln D_p, noise-corrected R^2, single-run coverage, per lane; and (on R) mean z^2 by
+   quartile of the speed, the penetration and ln phi(n0), where the edge error shows;
 2. the speed-averaged E[D_p] at the 8 fixed states of ``bench_surrogate.py``
    (``speed_averaged``: 64 speeds from the traffic's speed law, rng seed 7) against a
    32-replicate physics reference (the first 4 / 8 replicates are the ones
@@ -22,12 +23,18 @@ only scores.
 
 Run: ``.venv/bin/python benchmarks/bench_doe_edges.py --work /tmp/edges --seeds 2014 1
 --setting uniform --setting "edges=speed_mps:0.5,penetration_um:0.5"`` (JSON on stdout;
-one line per model on stderr as it finishes).
+one line per model on stderr as it finishes). The antithetic study of the paper preset
+(``surrogate/model.py``; its figures are from R and two more validation DOEs at other
+Sobol' seeds, e.g. ``--validation-seeds 4101 4102``): ``--seeds 6001 6002 --setting
+preset --setting "independent=antithetic_below_phi_n0:none" --setting
+"everywhere=antithetic_below_phi_n0:1;n_points:8192"`` (1 m^3/cycle is above
+every road: a partner for every point).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -56,12 +63,18 @@ REF_REPLICATES = 32
 
 
 def parse_setting(text: str) -> tuple[str, dict]:
-    """``name`` or ``name=input:w,...[;edge_shape:a][;speed_range_mps:lo:hi]`` -> overrides."""
+    """``name`` or ``name=input:w,...[;edge_shape:a][;speed_range_mps:lo:hi][;n_points:n]
+    [;antithetic_below_phi_n0:x|none]`` -> overrides."""
     name, _, spec = text.partition("=")
     over: dict = {}
     for part in filter(None, spec.split(";")):
         key = part.split(":")[0]
-        if key == "edge_shape":
+        if key == "n_points":
+            over["n_points"] = int(part.split(":")[1])
+        elif key == "antithetic_below_phi_n0":
+            v = part.split(":")[1]
+            over[key] = None if v.lower() == "none" else float(v)
+        elif key == "edge_shape":
             over["edge_shape"] = float(part.split(":")[1])
         elif "_range" in key:  # speed_range_mps:lo:hi, phi_n0_range:lo:hi, ...
             k, lo, hi = part.split(":")
@@ -138,13 +151,16 @@ def quartile_z2(model, val: pd.DataFrame, m: float) -> dict:
     return out
 
 
-def one(sc, work: Path, name: str, over: dict, seed: int, val, ref) -> dict:
-    doe = DoeConfig.from_scenario(sc, seed=seed, **over)
+def one(sc, work: Path, name: str, over: dict, seed: int, vals: dict, ref) -> dict:
+    doe = DoeConfig.from_scenario(sc, seed=seed, **over)  # (a None override is dropped)
+    if "antithetic_below_phi_n0" in over and over["antithetic_below_phi_n0"] is None:
+        doe = dataclasses.replace(doe, antithetic_below_phi_n0=None)  # off
     space = DesignSpace.from_scenario(sc, doe)
     store, mfile = work / f"{name}-{seed}.sqlite", work / f"m_{name}-{seed}.pt"
     t0 = time.perf_counter()
     design = space.design(doe.n_points, doe.replicates, method=doe.method, seed=seed,
-                          edges=doe.edges)  # fmt: skip
+                          edges=doe.edges,
+                          antithetic_below_phi_n0=doe.antithetic_below_phi_n0)  # fmt: skip
     with RunStore(store, physics_model_version(sc)) as st:
         rep = run_doe(sc, design, st, names=space.names, progress=False)
         df = st.to_frame()
@@ -156,7 +172,8 @@ def one(sc, work: Path, name: str, over: dict, seed: int, val, ref) -> dict:
         model = StressSurrogate(**cfg.estimator_params(sc.cycles.m)).fit(df)
         model.save(mfile)
     t2 = time.perf_counter()
-    ev = evaluate(model, val)
+    evs = {k: evaluate(model, v) for k, v in vals.items()}
+    ev = evs["R"]
     se = state_errors(model, ref)
     err = np.array([s["rel_error"] for s in se])
     return {
@@ -167,6 +184,7 @@ def one(sc, work: Path, name: str, over: dict, seed: int, val, ref) -> dict:
         "runs_run_now": rep.n_run,
         "doe_s": t1 - t0,
         "train_s": t2 - t1,
+        "antithetic_runs": int(df["antithetic"].sum()) if "antithetic" in df else 0,
         "validation": {
             lane: {
                 k: ev[lane][k]
@@ -174,7 +192,14 @@ def one(sc, work: Path, name: str, over: dict, seed: int, val, ref) -> dict:
             }  # fmt: skip
             for lane in ("lane_0", "lane_1")
         },
-        "z2_by_quartile": quartile_z2(model, val, sc.cycles.m),
+        "mean_z2_by_validation_doe": {
+            k: {lane: e[lane]["mean_z2"] for lane in ("lane_0", "lane_1")} for k, e in evs.items()
+        },
+        "mean_z2_over_validation_does": {
+            lane: float(np.mean([e[lane]["mean_z2"] for e in evs.values()]))
+            for lane in ("lane_0", "lane_1")
+        },
+        "z2_by_quartile": quartile_z2(model, vals["R"], sc.cycles.m),
         "states_rel_error": err.tolist(),
         "states_within": int(sum(s["ok"] for s in se)),
         "states_rms_rel_error": float(np.sqrt(np.mean(err**2))),
@@ -186,6 +211,8 @@ def main() -> None:
     ap.add_argument("--config", type=Path, default=PAPER)
     ap.add_argument("--work", type=Path, required=True, help="folder of stores and models")
     ap.add_argument("--seeds", type=int, nargs="+", default=[2014, 1])
+    ap.add_argument("--validation-seeds", type=int, nargs="*", default=[],
+                    help="design seeds of more validation DOEs like R (same size)")  # fmt: skip
     ap.add_argument("--setting", action="append", default=None,
                     help="NAME or NAME=input:w,...[;edge_shape:a][;speed_range_mps:lo:hi]")  # fmt: skip
     args = ap.parse_args()
@@ -194,16 +221,21 @@ def main() -> None:
     sc = physics.load_scenario(args.config)
     args.work.mkdir(parents=True, exist_ok=True)
     settings = [parse_setting(s) for s in (args.setting or ["uniform"])]
-    val = run_validation_doe(sc, args.work / "validation.sqlite")
+    vals = {"R": run_validation_doe(sc, args.work / "validation.sqlite")}
+    base = SurrogateConfig.from_scenario(sc)
+    for vs in args.validation_seeds:
+        cfg = dataclasses.replace(base, validation_seed=vs)
+        vals[f"V{vs}"] = run_validation_doe(sc, args.work / f"validation-{vs}.sqlite", config=cfg)
     pen = DesignSpace.from_scenario(sc, DoeConfig.from_scenario(sc)).variable("penetration_um")
     ref = reference_states(sc, args.work, (pen.low, pen.high))
     res = []
     for name, over in settings:
         for seed in args.seeds:
-            r = one(sc, args.work, name, over, seed, val, ref)
-            v = r["validation"]
-            print(f"{name} seed {seed}: z2 {v['lane_0']['mean_z2']:.2f} / "
-                  f"{v['lane_1']['mean_z2']:.2f}, states {r['states_within']}/8 "
+            r = one(sc, args.work, name, over, seed, vals, ref)
+            v, a = r["validation"], r["mean_z2_over_validation_does"]
+            print(f"{name} seed {seed}: {r['runs']} runs, z2 on R {v['lane_0']['mean_z2']:.2f} / "
+                  f"{v['lane_1']['mean_z2']:.2f}, over {len(vals)} validation DOEs "
+                  f"{a['lane_0']:.2f} / {a['lane_1']:.2f}, states {r['states_within']}/8 "
                   f"RMS {100 * r['states_rms_rel_error']:.1f} %", file=sys.stderr, flush=True)  # fmt: skip
             res.append(r)
     print(json.dumps({"scenario": str(args.config), "results": res}, indent=2, default=float))
