@@ -143,6 +143,28 @@ speed-averaged states against 64 speeds x 32 physics replicates, one thread):
   interval's shortfall is likely the law's shape rather than its scale (not measured
   apart): ln D_p is light-tailed (excess kurtosis -0.4 to -0.7), and a Gaussian of the
   right variance holds less than half of such a law within +-0.674 sigma.
+* Antithetic partners on smooth roads (``[doe] antithetic_below_phi_n0``, the paper preset
+  since issue 9's last round). The error concentrates on the smoothest roads: pooled over
+  R and two more 64 x 32 validation DOEs, 24,576 independent runs give mean z^2 2.6 / 3.4
+  per lane for ln phi(n0) < -12.7 against 1.6 / 1.7-1.9 above. There the response is
+  nearly linear in the road, and the run on the same phases + pi (the negated profile)
+  has a deviation of ln D_p from the point's mean that correlates with the plain run's
+  -0.95 (ln phi(n0) < -13), -0.87 (-13..-12), -0.62 (-12..-11), -0.21 (-11..-10) and
+  +0.29 (rougher) at lane 0; -0.60, -0.32, +0.05, +0.51, +0.78 at lane 1 (8,192 pairs,
+  deviations from a trained model's mean). Mean z^2 over the three validation DOEs per
+  lane, two design seeds each (12 harmonics, 96x96, 120 epochs, the thickness input):
+  16,384 points + a partner for each point below phi(n0) = 8e-6 (the very good and good
+  classes, 24,576 runs) 1.33 / 2.35 and 1.25 / 2.36 (R alone 1.24 / 2.34, 0.83 / 2.23;
+  lane 0 below -12.7: 1.2-1.5), 8 and 7 of 8 speed-averaged states; 12,288 points + their
+  partners (18,432 runs) 1.27 / 2.53 and 1.26 / 2.70, 7 and 8 of 8; a partner for every
+  point (8,192 x 2) 1.52 / 2.39 and 1.53 / 2.95, but 5 and 3 of 8 states (the rough roads
+  lose half their points); against 24,576 independent runs 1.94 / 2.27 (8 of 8) and
+  16,384 2.2-2.5 / 2.6-2.7. Lane 1 gains little: its pairs are less anticorrelated, and a
+  share of its error is a bias that more runs do not remove (a speed sweep at ln phi(n0)
+  -13.8, C = 0, 16 replicates every 0.25 m/s: two different models miss the same -0.05
+  to -0.07 at 22-26 m/s, where the mean of ln D_p varies with a period of 3-4 m/s, finer
+  than the 12 harmonics of r(C)/v resolve there). 16 or 20 harmonics: within the seed
+  scatter (1.17-1.52 / 2.14-2.63; states 5-8 of 8), not adopted.
 """
 
 from __future__ import annotations

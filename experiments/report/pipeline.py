@@ -267,7 +267,13 @@ def _summary(ctx, doe_info, model_info, stages, t0) -> dict:
         "target_beta": ctx.target_beta,
         "method": ctx.config.method,
         "horizon_years": float(ctx.scenario.deterioration.service_life_years),
-        "doe": {k: doe_info[k] for k in ("n_design_runs", "n_cached", "n_run", "n_failed", "store_ok")},
+        "doe": {
+            k: doe_info.get(k)
+            for k in (
+                "n_design_runs", "n_antithetic", "antithetic_below_phi_n0", "n_cached", "n_run",
+                "n_failed", "store_ok",
+            )
+        },  # fmt: skip
         "surrogate": {**model_info, "n_train_runs": ctx.model.n_train_runs_},
         "physics_points": int(len(ctx.physics_points)),
         "lives": lives,
@@ -297,7 +303,14 @@ def _notes_section(ctx, summary):
 
     doe = summary["doe"]
     lines = [
-        f"- DOE: {doe['n_design_runs']} design runs, {doe['n_cached']} reused from the run store, "
+        f"- DOE: {doe['n_design_runs']} design runs"
+        + (
+            f" ({doe['n_antithetic']} of them antithetic partners on the roads with phi(n0) "
+            f"below {doe['antithetic_below_phi_n0']:g} m³/cycle)"
+            if doe.get("n_antithetic")
+            else ""
+        )
+        + f", {doe['n_cached']} reused from the run store, "
         f"{doe['n_run']} run now ({doe['n_failed']} failed).",
         f"- Surrogate: {'reused' if summary['surrogate']['reused'] else 'trained'} "
         f"({summary['surrogate']['reason']}).",

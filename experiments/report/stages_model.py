@@ -55,6 +55,8 @@ def run_doe_stage(sc, store_path: Path, *, progress: bool = False) -> dict:
         "doe": doe,
         "space": space,
         "n_design_runs": rep.n_total,
+        "n_antithetic": int(design["antithetic"].sum()) if "antithetic" in design else 0,
+        "antithetic_below_phi_n0": doe.antithetic_below_phi_n0,
         "n_cached": rep.n_cached,
         "n_run": rep.n_run,
         "n_failed": rep.n_failed,

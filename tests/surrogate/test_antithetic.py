@@ -218,8 +218,14 @@ def test_cli_doe_and_the_report_stage_run_the_partners(tmp_path, capsys):
     )
     info = run_doe_stage(physics.load_scenario(cfg), tmp_path / "report.sqlite")
     assert (info["n_design_runs"], info["store_ok"]) == (4, 4)
+    assert (info["n_antithetic"], info["antithetic_below_phi_n0"]) == (2, 1.0)
     with RunStore(tmp_path / "report.sqlite") as st:
         assert sorted(st.to_frame().antithetic) == [0, 0, 1, 1]
+    # the report's scenario table says what the training runs are
+    from experiments.report.studies.summary import _rows
+
+    row = [r for r in _rows(physics.load_scenario(cfg), info, None) if r[1] == "training runs"]
+    assert "2 antithetic partners" in row[0][2] and "below 1e+06·10^-6" in row[0][2], row
 
 
 # --- surrogate: fit ignores the flag; point metrics leave partners out ---------------------

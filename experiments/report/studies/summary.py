@@ -56,7 +56,12 @@ def _rows(sc, doe_info, model) -> list[tuple[str, str, str]]:
     if doe_info:
         rows.append(("surrogate", "training runs",
                      f"{doe_info['store_ok']} physics runs ({doe_info['doe'].n_points} points × "
-                     f"{doe_info['doe'].replicates} road phases, {doe_info['doe'].method})"))
+                     f"{doe_info['doe'].replicates} road phases, {doe_info['doe'].method}"
+                     + (f"; {doe_info['n_antithetic']} antithetic partners: the negated road of "
+                        f"the same phases for the points with phi(n0) below "
+                        f"{fmt(doe_info['doe'].antithetic_below_phi_n0 * 1e6, '.3g')}·10^-6 m^3/cycle"
+                        if doe_info.get("n_antithetic") else "")
+                     + ")"))
     if model is not None:
         bnd = model.bounds_
         rows.append(("surrogate", "box",
