@@ -64,7 +64,7 @@ class DoeConfig:
     edge_shape : a in (0, 1) of that Beta(a, a) (0.5: the arcsine law).
     antithetic_below_phi_n0 : phi(n0) threshold, m³/cycle (None, the default: off). Each
         design point whose phi(n0) lies below it gets, for each replicate r, a partner run
-        ``replicates + r`` on the antithetic road of r's seed (the same random profile
+        (replicate r, ``antithetic`` 1) on the antithetic road of r's seed (the same random profile
         negated, :class:`physics.road.RoadProfile`). On smooth roads the response is
         nearly linear in the road, so the pair's ln D_p deviations are strongly negatively
         correlated (about -0.95 below ln phi(n0) = -13 at lane 0, -0.6 at -12..-11; positive

@@ -23,7 +23,8 @@ points inside it moves toward the edges, where a network has support on one side
 only.
 
 Optionally (``[doe] antithetic_below_phi_n0``) every point smoother than a threshold
-gets, for each replicate ``r``, a partner run ``replicates + r`` with the same seed on
+gets, for each replicate ``r``, a partner run (replicate ``r``, ``antithetic = 1``) with
+the same seed on
 the antithetic road (:class:`physics.road.RoadProfile` ``antithetic``: the random
 profile of that seed negated). Each run is marginally a correct draw of the road, so a
 model trains on all of them; but the pair is negatively correlated where the response
@@ -287,15 +288,17 @@ def add_antithetic(design, below_phi_n0: float, replicates: int, *, phi_n0: floa
 
     Every point whose phi(n0) (``exp(log_phi_n0)``, else ``phi_n0``) lies below
     ``below_phi_n0`` gets, for each replicate ``r < replicates``, one more row: replicate
-    ``replicates + r``, the seed of replicate ``r`` and ``antithetic = 1`` (its run is on
-    the negated road of that seed). Rows come back sorted by point and replicate, with a
+    ``r`` again, its seed and ``antithetic = 1`` (its run is on the negated road of that
+    seed; a pair is (point, replicate) told apart by ``antithetic``, whatever the number of
+    replicates, so a store grown to more replicates pairs the same runs). Rows come back
+    sorted by point, then the plain runs before the partners, each by replicate, with a
     column ``antithetic`` (int 0/1; the design's own rows keep theirs, else 0).
 
     Parameters
     ----------
     design : DataFrame with ``point_id, replicate, seed`` and ``log_phi_n0`` (or ``phi_n0``).
     below_phi_n0 : threshold, m³/cycle, > 0.
-    replicates : the design's replicates per point (the partners' indices follow them).
+    replicates : the design's replicates per point (those below it get partners).
     phi_n0 : roughness of every point when the design has no ``log_phi_n0``, m³/cycle.
     """
     import pandas as pd
@@ -316,9 +319,9 @@ def add_antithetic(design, below_phi_n0: float, replicates: int, *, phi_n0: floa
     own = out["antithetic"] if "antithetic" in out else pd.Series(0, index=out.index)
     out["antithetic"] = own.astype(int)
     base = out[(phi < float(thr)) & (out["antithetic"] == 0) & (out["replicate"] < replicates)]
-    partners = base.assign(replicate=base["replicate"] + int(replicates), antithetic=1)
+    partners = base.assign(antithetic=1)  # replicate r's index: the pair is (r, antithetic)
     return pd.concat([out, partners], ignore_index=True).sort_values(
-        ["point_id", "replicate"], ignore_index=True
+        ["point_id", "antithetic", "replicate"], ignore_index=True, kind="stable"
     )
 
 

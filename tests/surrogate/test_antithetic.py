@@ -52,13 +52,13 @@ def test_partner_rows_exactly_for_points_below_the_threshold(quick_space):
     assert 0 < smooth.sum() < len(plain)
     part = d[d.antithetic == 1]
     assert len(part) == smooth.sum()  # one partner per replicate of each smooth point
-    want = plain[smooth].assign(replicate=plain.replicate[smooth] + 3)
+    want = plain[smooth]  # the partner of replicate r: index r, r's seed
     got = part.drop(columns="antithetic").set_index(["point_id", "replicate"]).sort_index()
     want = want.set_index(["point_id", "replicate"]).sort_index()
     pd.testing.assert_frame_equal(got, want, check_exact=True)  # same values, same seeds
-    # the partner of replicate r has r's seed; rows sorted by point, then replicate
+    # the partner of replicate r has r's index and seed; rows sorted by point, plain first
     for _, g in d[d.point_id.isin(part.point_id)].groupby("point_id"):
-        assert g.replicate.tolist() == [0, 1, 2, 3, 4, 5]
+        assert g.replicate.tolist() == [0, 1, 2, 0, 1, 2]
         assert g.seed.tolist()[3:] == g.seed.tolist()[:3]
         assert g.antithetic.tolist() == [0, 0, 0, 1, 1, 1]
     assert d.point_id.is_monotonic_increasing
@@ -67,6 +67,18 @@ def test_partner_rows_exactly_for_points_below_the_threshold(quick_space):
     assert (none.antithetic == 0).all() and len(none) == len(plain)
     every = quick_space.design(32, 3, seed=5, antithetic_below_phi_n0=1.0)
     assert len(every) == 2 * len(plain) and every.antithetic.sum() == len(plain)
+
+
+def test_more_replicates_keep_the_partners_and_their_pairing(quick_space):
+    """(point, replicate, antithetic) stays unique when a store grows to more replicates
+    (a partner indexed ``replicates + r`` collided with the new plain replicate r)."""
+    one = quick_space.design(4, 1, seed=2, antithetic_below_phi_n0=1.0)
+    two = quick_space.design(4, 2, seed=2, antithetic_below_phi_n0=1.0)
+    both = pd.concat([one, two]).drop_duplicates()
+    assert len(both) == len(two) == 16  # every run of the first design is in the second
+    assert not both.duplicated(["point_id", "replicate", "antithetic"]).any()
+    for _, g in two.groupby(["point_id", "replicate"]):
+        assert g.antithetic.tolist() == [0, 1] and g.seed.nunique() == 1
 
 
 def test_partners_of_a_space_without_roughness_use_the_fixed_phi(quick_space):
@@ -122,10 +134,11 @@ def test_partner_run_key_and_inputs(quick, quick_space, tmp_path):
         old = pending_runs(plain, quick_space.names, st)
         new = pending_runs(d, quick_space.names, st)
     assert len(new) == 2 * len(old) == 32 and len({r["key"] for r in new}) == 32
-    by = {(r["point_id"], r["replicate"]): r for r in new}
+    by = {(r["point_id"], r["replicate"], r["inputs"].get("antithetic", 0)): r for r in new}
+    assert len(by) == 32  # (point, replicate, antithetic) tells every run apart
     for r in old:  # plain runs: the same inputs and keys as without the option
-        assert by[r["point_id"], r["replicate"]] == r and "antithetic" not in r["inputs"]
-        p = by[r["point_id"], r["replicate"] + 2]
+        assert by[r["point_id"], r["replicate"], 0] == r and "antithetic" not in r["inputs"]
+        p = by[r["point_id"], r["replicate"], 1]
         assert p["inputs"] == {**r["inputs"], "antithetic": 1} and p["seed"] == r["seed"]
         assert p["key"] != r["key"]
         assert p["key"] == run_key(p["inputs"], p["seed"], physics_model_version(quick))
