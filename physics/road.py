@@ -22,7 +22,8 @@ Bumps are raised-cosine humps ``h (1 - cos(2 pi s / l)) / 2`` over a length l
 An *antithetic* profile (``RoadProfile(antithetic=True)``) is the random profile of its
 seed negated, both tracks, elevations and slopes (every phase shifted by pi), with the
 bumps added unchanged afterwards. Its spectrum rows are negated before the inverse FFT,
-which is exact in floating point, so its tracks are exactly ``bumps - (plain - bumps)``.
+which is exact in floating point: its random part is bit for bit the negated plain one
+(with a bump, ``bumps - (plain - bumps)`` to the round-off of adding the bump, ~1e-19 m).
 The pair (plain, antithetic) of one seed is the classic antithetic-variates
 variance reduction (Hammersley & Morton 1956, "A new Monte Carlo technique: antithetic
 variates", Proc. Camb. Phil. Soc. 52, 449): where the response is close to linear in the
