@@ -66,6 +66,7 @@ def cmd_doe(args) -> int:
                 "model_version": st.meta("model_version"),
                 **st.counts(),
                 "claimed": len(st.claims()),
+                "antithetic": st.n_antithetic(),
                 "size_bytes": args.store.stat().st_size,
             }
             if args.config is not None:
@@ -145,9 +146,13 @@ def _doe_run(args) -> int:
             progress=not args.no_progress and sys.stderr.isatty(),
         )
         counts = st.counts()
+        n_anti_store = st.n_antithetic()
+    n_anti = int(design["antithetic"].sum()) if "antithetic" in design else 0
+    foreign = counts["ok"] - rep.n_ok  # successful runs of the store outside this design
     out = {
         "store": str(args.store),
         "design_runs": rep.n_total,
+        "design_antithetic": n_anti,
         "already_stored": rep.n_cached,
         "run_now": rep.n_run,
         "failed_now": rep.n_failed,
@@ -159,7 +164,16 @@ def _doe_run(args) -> int:
         "interrupted": rep.interrupted,
         "store_ok": counts["ok"],
         "store_failed": counts["failed"],
+        "store_antithetic": n_anti_store,
+        "store_ok_not_in_design": foreign,
     }
+    if foreign > 0 and not rep.interrupted:
+        log.warning(
+            "%d successful run(s) of the store are not in this design (another design's: other "
+            "[doe] settings, e.g. antithetic_below_phi_n0 or n_points); training on the store "
+            "uses them too",
+            foreign,
+        )
     if rep.interrupted:  # one line on stderr, nothing on stdout (a partial summary misleads)
         print(
             f"bridgelife: interrupted: {rep.n_run} finished runs of this call are stored; run "
@@ -229,7 +243,10 @@ def add_parser(sub):
         "Every option applies to run, except: status takes only --store, --config (then it "
         "says whether the store matches the scenario) and --json; export takes only "
         "--store, --parquet, --csv and --json. An option an action does not use is refused. "
-        "'doe ACTION --help' lists the options of one action.",
+        "'doe ACTION --help' lists the options of one action. The design itself comes from "
+        "the scenario's [doe] table (n_points, replicates, ranges, edge_weight, and "
+        "antithetic_below_phi_n0: a partner run on the negated road of each replicate's seed "
+        "for the points smoother than that phi(n0); see README).",
     )
     doe.add_argument(
         "-h", "--help", action=_ActionHelp, help="show this help (or one action's) and exit"

@@ -143,6 +143,7 @@ def cmd_train(args) -> int:
         "model": str(args.out),
         "form": model.form,
         "train_runs": model.n_train_runs_,
+        "train_antithetic_runs": _n_antithetic(df),
         "train_points": model.n_train_points_,
         "best_epoch": model.best_epoch_,
         "fit_time_s": model.fit_time_s_,
@@ -164,9 +165,20 @@ _HOLDOUT_NOTE = (
 )
 
 
+def _n_antithetic(df) -> int:
+    """Successful antithetic partner runs among the training runs."""
+    if "antithetic" not in df:
+        return 0
+    ok = df["status"] == "ok" if "status" in df else slice(None)
+    return int(df.loc[ok, "antithetic"].fillna(0).sum())
+
+
 def _print_table(out: dict) -> None:
+    anti = out.get("train_antithetic_runs") or 0
     print(
-        f"{out['form']} surrogate on {out['train_runs']} runs ({out['train_points']} points), "
+        f"{out['form']} surrogate on {out['train_runs']} runs"
+        + (f" ({anti} of them antithetic partners)" if anti else "")
+        + f" ({out['train_points']} points), "
         f"best epoch {out['best_epoch']}, {out['fit_time_s']:.1f} s -> {out['model']}"
     )
     met = out["metrics"]

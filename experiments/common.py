@@ -59,9 +59,32 @@ def add_common(p: argparse.ArgumentParser, *, seed_default: int | None = 1) -> N
 
 
 def scenario(args):
+    """The scenario of ``--config`` (default: the packaged paper.toml), every table checked."""
     from physics import load_scenario
 
-    return load_scenario(args.config or default_config())
+    sc = load_scenario(args.config or default_config())
+    check_sections(sc)
+    return sc
+
+
+def check_sections(sc) -> None:
+    """Parse the scenario's ``[doe]``, ``[surrogate]`` (its keys and types), ``[reliability]``
+    and ``[report]`` tables strictly, whatever the command reads: a misspelt or misplaced
+    key (say ``antithetic_below_phi_n0`` under ``[surrogate]``) is refused in one line by
+    every command, before any work, instead of being ignored by those that do not read
+    its table."""
+    from reliability.config import reliability_config
+    from surrogate.config import DoeConfig
+    from surrogate.surrogate_config import SurrogateConfig
+
+    from .report.config import ReportConfig
+
+    DoeConfig.from_scenario(sc)
+    SurrogateConfig.check_keys(sc)
+    reliability_config(sc)
+    table = sc.extra.get("report", {})
+    if table is not None:
+        ReportConfig.from_table(table)
 
 
 def json_safe(obj):

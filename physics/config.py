@@ -384,7 +384,8 @@ LATER_SECTIONS = ("doe", "surrogate", "reliability", "report")
 def scenario_from_mapping(data: dict, source: str = "<mapping>") -> Scenario:
     unknown = sorted(set(data) - set(SECTIONS) - set(LATER_SECTIONS) - {"meta"})
     if unknown:
-        raise ConfigError(f"{source}: unknown section(s) {unknown}; allowed: {sorted(SECTIONS)}")
+        allowed = sorted({*SECTIONS, *LATER_SECTIONS, "meta"})
+        raise ConfigError(f"{source}: unknown section(s) {unknown}; allowed: {allowed}")
     kw = {name: SECTIONS[name](data[name]) for name in SECTIONS if name in data}
     extra = {k: data[k] for k in LATER_SECTIONS if k in data}
     sc = Scenario(**kw, extra=extra, source=source)

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,6 +44,8 @@ from scipy.special import betainc
 from scipy.stats import qmc
 
 from physics.errors import InputError
+
+log = logging.getLogger(__name__)
 
 __all__ = ["Variable", "DesignSpace", "EdgeDensity", "replicate_seed", "add_antithetic"]
 
@@ -301,26 +304,69 @@ def add_antithetic(design, below_phi_n0: float, replicates: int, *, phi_n0: floa
     replicates : the design's replicates per point (those below it get partners).
     phi_n0 : roughness of every point when the design has no ``log_phi_n0``, m³/cycle.
     """
+    import numbers
+
     import pandas as pd
 
     thr = below_phi_n0
-    if isinstance(thr, bool) or not (isinstance(thr, (int, float)) and np.isfinite(thr) and thr > 0):
+    if (
+        isinstance(thr, (bool, np.bool_))
+        or not isinstance(thr, numbers.Real)
+        or not (np.isfinite(thr) and thr > 0)
+    ):
         raise InputError(f"antithetic_below_phi_n0 must be a positive finite number, got {thr!r}")
+    if isinstance(replicates, (bool, np.bool_)) or not isinstance(replicates, numbers.Integral):
+        raise InputError(f"replicates must be a whole number >= 1, got {replicates!r}")
+    if replicates < 1 or (len(design) and int(design["replicate"].max()) >= replicates):
+        raise InputError(
+            f"replicates={replicates!r} does not match the design, whose replicate indices "
+            f"reach {int(design['replicate'].max()) if len(design) else None}"
+        )
     if "log_phi_n0" in design:
-        phi = np.exp(design["log_phi_n0"].to_numpy(float))
+        phi = np.exp(pd.to_numeric(design["log_phi_n0"], errors="coerce").to_numpy(float))
     elif phi_n0 is not None:
+        if isinstance(phi_n0, (bool, np.bool_)) or not isinstance(phi_n0, numbers.Real):
+            raise InputError(f"phi_n0 must be a number in m³/cycle, got {phi_n0!r}")
         phi = np.full(len(design), float(phi_n0))
     else:
         raise InputError(
             "antithetic partners need each point's phi(n0): the design has no log_phi_n0 "
             "and no fixed phi_n0 was given"
         )
+    if not np.isfinite(phi).all():
+        raise InputError(
+            f"{int((~np.isfinite(phi)).sum())} design row(s) have no finite phi(n0) "
+            "(log_phi_n0 NaN, infinite or not a number)"
+        )
     out = design.copy()
-    own = out["antithetic"] if "antithetic" in out else pd.Series(0, index=out.index)
-    out["antithetic"] = own.astype(int)
-    base = out[(phi < float(thr)) & (out["antithetic"] == 0) & (out["replicate"] < replicates)]
+    if "antithetic" in out:
+        own = pd.to_numeric(out["antithetic"], errors="coerce")
+        if not own.isin((0, 1)).all():
+            bad = out["antithetic"][~own.isin((0, 1))].iloc[0]
+            raise InputError(f"the design's antithetic column must hold 0 or 1, got {bad!r}")
+        out["antithetic"] = own.astype(int)
+    else:
+        out["antithetic"] = 0
+    below = phi < float(thr)
+    plain = out["antithetic"].to_numpy() == 0
+    if plain.any() and not below[plain].any():
+        log.warning(
+            "antithetic_below_phi_n0 = %g m³/cycle lies below every design point's phi(n0) "
+            "(smallest %g): no antithetic partner runs", thr, float(phi[plain].min()),
+        )  # fmt: skip
+    elif plain.any() and below[plain].all() and float(phi[plain].max()) > float(phi[plain].min()):
+        log.warning(
+            "antithetic_below_phi_n0 = %g m³/cycle lies above every design point's phi(n0) "
+            "(largest %g): every point gets a partner, also on rough roads, where the "
+            "pair's correlation is positive and a partner is worth less than a new point",
+            thr, float(phi[plain].max()),
+        )  # fmt: skip
+    base = out[below & plain]
     partners = base.assign(antithetic=1)  # replicate r's index: the pair is (r, antithetic)
-    return pd.concat([out, partners], ignore_index=True).sort_values(
+    both = pd.concat([out, partners], ignore_index=True)
+    # a design that has its partners already keeps them once (applying this twice is a no-op)
+    both = both.drop_duplicates(["point_id", "replicate", "antithetic"], keep="first")
+    return both.sort_values(
         ["point_id", "antithetic", "replicate"], ignore_index=True, kind="stable"
     )
 

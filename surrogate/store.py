@@ -369,6 +369,12 @@ class RunStore:
         return out
 
     @_sqlite_errors
+    def n_antithetic(self) -> int:
+        """Stored antithetic partner runs (``"antithetic": 1`` in their inputs), any status."""
+        q = "SELECT COUNT(*) FROM runs WHERE json_extract(inputs, '$.antithetic') = 1"
+        return int(self._con.execute(q).fetchone()[0])
+
+    @_sqlite_errors
     def status_of(self, keys) -> dict[str, tuple[str, str | None]]:
         """``key -> (status, error)`` of the stored runs among ``keys``."""
         out = {}

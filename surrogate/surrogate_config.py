@@ -20,6 +20,33 @@ __all__ = ["SurrogateConfig", "MAX_HARMONICS", "first_consumed_plate"]
 MAX_HARMONICS = 64
 
 
+#: The keys of ``[surrogate]`` and their types (:meth:`SurrogateConfig.from_scenario`).
+_KEYS = {
+    "form": (str,),
+    "hidden": (list,),
+    "n_components": (int,),
+    "n_members": (int,),
+    "epochs": (int,),
+    "patience": (int,),
+    "batch_size": (int,),
+    "learning_rate": NUMBER,
+    "weight_decay": NUMBER,
+    "validation_fraction": NUMBER,
+    "refit": (bool,),
+    "seed": (int,),
+    "speed_harmonics": (int,),
+    "frequency_ratio": (list, str),
+    "plate_thickness_input": (bool,),
+    "epoch_selection": (str,),
+    "calibrate_spread": (bool,),
+    "validation_points": (int,),
+    "validation_replicates": (int,),
+    "validation_seed": (int,),
+    "baselines": (bool,),
+    "gp_max_runs": (int,),
+}
+
+
 @dataclass(frozen=True)
 class SurrogateConfig:
     """Surrogate settings.
@@ -136,6 +163,13 @@ class SurrogateConfig:
         d["patience"] = int(self.patience) or None
         return {**d, "random_state": self.seed, "m": float(m)}
 
+    @staticmethod
+    def check_keys(scenario) -> None:
+        """Refuse an unknown key or a value of the wrong type in ``[surrogate]`` (one line),
+        without the work of :meth:`from_scenario` (``frequency_ratio = "auto"`` fits the
+        bridge's modes): for commands that do not read the table."""
+        check_table(dict(scenario.extra.get("surrogate", {})), "surrogate", _KEYS)
+
     @classmethod
     def from_scenario(cls, scenario, **overrides) -> SurrogateConfig:
         """The ``[surrogate]`` table of a scenario, parsed strictly.
@@ -157,30 +191,7 @@ class SurrogateConfig:
         """
         table = dict(scenario.extra.get("surrogate", {}))
         num = NUMBER
-        allowed = {
-            "form": (str,),
-            "hidden": (list,),
-            "n_components": (int,),
-            "n_members": (int,),
-            "epochs": (int,),
-            "patience": (int,),
-            "batch_size": (int,),
-            "learning_rate": num,
-            "weight_decay": num,
-            "validation_fraction": num,
-            "refit": (bool,),
-            "seed": (int,),
-            "speed_harmonics": (int,),
-            "frequency_ratio": (list, str),
-            "plate_thickness_input": (bool,),
-            "epoch_selection": (str,),
-            "calibrate_spread": (bool,),
-            "validation_points": (int,),
-            "validation_replicates": (int,),
-            "validation_seed": (int,),
-            "baselines": (bool,),
-            "gp_max_runs": (int,),
-        }
+        allowed = _KEYS
         check_table(table, "surrogate", allowed)
         for k, v in table.items():
             if k == "hidden":

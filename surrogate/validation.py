@@ -31,8 +31,9 @@ replicate, so the within-point sample variance of a point with partners underest
 the single-run noise and misstates the standard error of its mean. The point-level
 metrics (ybar_j, s_j^2, se_j and everything built on them: z, mean z^2, the R²s, the
 RMSEs, bias, the variances, the relative errors of E[D_p]; :func:`residual_table`) use
-only the plain runs; the per-run metrics (NLL, coverage) and ``n_runs`` use every run,
-each being marginally a correct draw of the road.
+only the plain runs (the partners of a point without plain runs, e.g. a store filtered
+to partners, stand for it: they have their own seeds); the per-run metrics (NLL,
+coverage) and ``n_runs`` use every run, each being marginally a correct draw of the road.
 """
 
 from __future__ import annotations
@@ -126,16 +127,31 @@ def _mean_metrics(t: dict) -> dict:
     }
 
 
-def _plain(antithetic, n: int):
-    """Mask of the plain (non-antithetic) runs, or None when every run is plain."""
+def _plain(antithetic, n: int, groups=None):
+    """Mask of the runs the point-level metrics use, or None when that is every run: the
+    plain (non-antithetic) runs, and the partners of a point that has no plain run (a
+    store filtered to partners: those of one point have their own seeds, independent)."""
     if antithetic is None:
         return None
+    from physics.errors import InputError
+
     a = np.asarray(antithetic)
     if a.shape != (n,):
-        from physics.errors import InputError
-
         raise InputError(f"antithetic must have one flag per run, shape ({n},), got {a.shape}")
-    plain = a == 0
+    flags = a.astype(float) if a.dtype.kind in "biuf" else np.full(n, np.nan)
+    bad = ~np.isin(flags, (0.0, 1.0))
+    if bad.any():
+        raise InputError(
+            f"antithetic flags must be 0 or 1, got {a[bad][0]!r} ({int(bad.sum())} run(s))"
+        )
+    plain = flags == 0
+    if plain.all():
+        return None
+    if groups is not None:
+        import pandas as pd
+
+        has_plain = pd.Series(plain).groupby(pd.factorize(np.asarray(groups))[0]).transform("any")
+        plain = plain | ~has_plain.to_numpy()
     return None if plain.all() else plain
 
 
@@ -161,7 +177,7 @@ def point_metrics(y, groups, mu_hat, logpdf, pit, damage_hat, antithetic=None) -
     between_point_var, damage_mean_rel_error (1 - mean Dbar/Dhat, unbiased),
     damage_mean_abs_rel_error, nll, coverage_50, coverage_90.
     """
-    t = _point_table(y, groups, mu_hat, damage_hat, _plain(antithetic, len(y)))
+    t = _point_table(y, groups, mu_hat, damage_hat, _plain(antithetic, len(y), groups))
     out = {
         "n_points": int(len(t["n"])),
         "n_runs": int(len(y)),
@@ -307,7 +323,9 @@ def residual_table(model, df):
 
     df = _ok(df)
     if "antithetic" in df:
-        df = df[df["antithetic"].fillna(0) == 0]
+        keys = df[model.input_names_].astype(str).agg("|".join, axis=1).to_numpy()
+        keep = _plain(df["antithetic"].fillna(0).to_numpy(), len(df), keys)
+        df = df if keep is None else df[keep]
     y, _ = log_targets(df, model.m_)
     f = df[model.input_names_].copy()
     f["y"] = y

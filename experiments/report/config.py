@@ -191,4 +191,7 @@ def load_report_inputs(path: str | Path):
         raise ConfigError(f"{p}: [report] must be a table, got {table!r}")
     cfg = ReportConfig.from_table(table)
     sc = scenario_from_mapping(copy.deepcopy(data), source=str(p))
+    from ..common import check_sections
+
+    check_sections(sc)  # [doe], [surrogate], [reliability]: before the DOE's minutes
     return sc, cfg, data

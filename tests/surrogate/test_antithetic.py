@@ -340,3 +340,113 @@ def test_holdout_metrics_leave_partners_out(model, runs):
         for k in ("mean_z2", "r2_noise_corrected", "within_point_var", "n_points"):
             assert got[lane][k] == pytest.approx(want[lane][k], rel=1e-12), (lane, k)
         assert got[lane]["n_runs"] > want[lane]["n_runs"]
+
+
+# --- from the hostile test: feedback, mixed stores, bad API input --------------------------
+
+
+def test_doe_run_and_status_count_the_partners_and_the_runs_outside_the_design(
+    tmp_path, capsys, caplog
+):
+    """The outputs say how many partner runs the design and the store hold, and a store that
+    keeps runs of another design (the option since turned off) says so (it was silent)."""
+    import json
+
+    from experiments.cli import main
+
+    cfg = _config(tmp_path, "antithetic_below_phi_n0 = 1.0\n")
+    store = tmp_path / "r.sqlite"
+    args = ["doe", "--store", str(store), "--n", "2", "--replicates", "1", "--no-progress"]
+    assert main([*args, "--config", str(cfg), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert (out["design_runs"], out["design_antithetic"], out["store_antithetic"]) == (4, 2, 2)
+    assert out["store_ok_not_in_design"] == 0
+    assert main(["doe", "status", "--store", str(store), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["antithetic"] == 2
+    off = tmp_path / "off.toml"  # the same scenario without the option
+    off.write_text(cfg.read_text().replace("antithetic_below_phi_n0 = 1.0\n", ""))
+    with caplog.at_level("WARNING"):
+        assert main([*args, "--config", str(off), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert (out["design_runs"], out["design_antithetic"], out["store_antithetic"]) == (2, 0, 2)
+    assert out["store_ok_not_in_design"] == 2
+    assert "2 successful run(s) of the store are not in this design" in caplog.text
+
+
+def test_a_misplaced_option_is_refused_by_every_command(tmp_path, capsys):
+    """[doe] antithetic_below_phi_n0 written under [surrogate], [reliability] or [report]
+    was ignored by `doe run` (exit 0, no partners); every command now checks every table."""
+    from pathlib import Path
+
+    from experiments.cli import main
+
+    text = (Path(__file__).resolve().parents[2] / "experiments/configs/quick.toml").read_text()
+    for table in ("surrogate", "reliability", "report"):
+        cfg = tmp_path / f"{table}.toml"
+        body = text.replace(f"[{table}]\n", f"[{table}]\nantithetic_below_phi_n0 = 8e-6\n", 1)
+        if f"[{table}]\n" not in text:
+            body = text + f"\n[{table}]\nantithetic_below_phi_n0 = 8e-6\n"
+        cfg.write_text(body)
+        store = tmp_path / f"{table}.sqlite"
+        code = main(["doe", "--config", str(cfg), "--store", str(store), "--n", "2"])
+        err = capsys.readouterr().err
+        assert code == 2 and "antithetic_below_phi_n0" in err and table in err, (table, err)
+        assert len(err.strip().splitlines()) == 1 and not store.exists()
+
+
+def test_add_antithetic_refuses_bad_input_and_is_idempotent(quick_space, caplog):
+    d = quick_space.design(6, 2, seed=4)
+    thr = _thr(d)
+    once = add_antithetic(d, np.float32(thr), 2)  # a NumPy scalar is a number
+    assert once.equals(add_antithetic(d, thr, 2))
+    assert add_antithetic(once, thr, 2).equals(once)  # its partners are not added twice
+    for bad, match in [
+        (d.assign(log_phi_n0=np.where(d.point_id == 1, np.nan, d.log_phi_n0)), "finite phi"),
+        (d.assign(antithetic=np.where(d.point_id == 1, np.nan, 0)), "0 or 1"),
+        (d.assign(antithetic="no"), "0 or 1"),
+    ]:
+        with pytest.raises(physics.InputError, match=match):
+            add_antithetic(bad, thr, 2)
+    for reps in (1, 0, 2.7, True):  # the design has replicates 0 and 1
+        with pytest.raises(physics.InputError, match="replicates"):
+            add_antithetic(d, thr, reps)
+    with pytest.raises(physics.InputError, match="phi_n0 must be a number"):
+        add_antithetic(d.drop(columns="log_phi_n0"), thr, 2, phi_n0="x")
+    with caplog.at_level("WARNING"):
+        add_antithetic(d, 1e-12, 2)
+    assert "below every design point" in caplog.text
+    caplog.clear()
+    with caplog.at_level("WARNING"):
+        add_antithetic(d, 1.0, 2)
+    assert "above every design point" in caplog.text
+    caplog.clear()
+    with caplog.at_level("WARNING"):
+        add_antithetic(d, thr, 2)
+    assert caplog.text == ""
+
+
+def test_point_metrics_check_the_flags_and_keep_points_with_only_partners():
+    rng = np.random.default_rng(3)
+    g = np.repeat(np.arange(6), 4)
+    y = rng.normal(size=24) + g
+    mu, lp, pit, dh = g + 0.1, np.zeros(24), rng.uniform(size=24), np.exp(g + 0.1)
+    for bad in (np.full(24, 0.5), np.full(24, 2), np.array(["no"] * 24)):
+        with pytest.raises(physics.InputError, match="0 or 1"):
+            point_metrics(y, g, mu, lp, pit, dh, bad)
+    # points 4 and 5 have partner runs only: they count (their partners are independent)
+    a = np.where(g >= 4, 1, 0)
+    got = point_metrics(y, g, mu, lp, pit, dh, a)
+    assert got["n_points"] == 6
+    assert got["mean_z2"] == pytest.approx(point_metrics(y, g, mu, lp, pit, dh)["mean_z2"])
+    # with a plain run beside them, a point's partners are left out again
+    a2 = a.copy()
+    a2[16] = 0  # point 4: one plain run and three partners
+    t = point_metrics(y, g, mu, lp, pit, dh, a2)
+    assert t["n_points"] == 6 and t["n_runs"] == 24
+
+
+def test_train_counts_its_partner_runs():
+    from experiments.cmd_train import _n_antithetic
+
+    df = pd.DataFrame({"status": ["ok", "ok", "failed", "ok"], "antithetic": [0, 1, 1, 1]})
+    assert _n_antithetic(df) == 2 and _n_antithetic(df.drop(columns="antithetic")) == 0
