@@ -148,7 +148,11 @@ def _doe_run(args) -> int:
         counts = st.counts()
         n_anti_store = st.n_antithetic()
     n_anti = int(design["antithetic"].sum()) if "antithetic" in design else 0
-    foreign = counts["ok"] - rep.n_ok  # successful runs of the store outside this design
+    # successful runs of the store outside this design; rep.n_ok counts a design row that
+    # repeats another's run key (same inputs and seed: one run) once more
+    cols = [*space.names, "seed", *(["antithetic"] if "antithetic" in design else [])]
+    n_repeated = len(design) - len(design.drop_duplicates(cols))
+    foreign = counts["ok"] - (rep.n_ok - n_repeated)
     out = {
         "store": str(args.store),
         "design_runs": rep.n_total,
@@ -169,9 +173,9 @@ def _doe_run(args) -> int:
     }
     if foreign > 0 and not rep.interrupted:
         log.warning(
-            "%d successful run(s) of the store are not in this design (another design's: other "
-            "[doe] settings, e.g. antithetic_below_phi_n0 or n_points); training on the store "
-            "uses them too",
+            "%d successful run(s) of the store are not in this design (points of an earlier "
+            "--augment, or another design's: other [doe] settings, e.g. "
+            "antithetic_below_phi_n0 or n_points); training on the store uses them too",
             foreign,
         )
     if rep.interrupted:  # one line on stderr, nothing on stdout (a partial summary misleads)
@@ -225,7 +229,7 @@ def _augmented(space, doe, store, design, k: int):
     )
     if doe.antithetic_below_phi_n0 is None:
         return new
-    return add_antithetic(new, doe.antithetic_below_phi_n0, doe.replicates)
+    return add_antithetic(new, doe.antithetic_below_phi_n0, doe.replicates, warn=False)
 
 
 def add_parser(sub):

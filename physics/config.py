@@ -388,6 +388,9 @@ def scenario_from_mapping(data: dict, source: str = "<mapping>") -> Scenario:
         raise ConfigError(f"{source}: unknown section(s) {unknown}; allowed: {allowed}")
     kw = {name: SECTIONS[name](data[name]) for name in SECTIONS if name in data}
     extra = {k: data[k] for k in LATER_SECTIONS if k in data}
+    for k, v in extra.items():  # e.g. `doe = 5` above the tables: one line, not a TypeError
+        if not isinstance(v, dict):
+            raise ConfigError(f"{source}: [{k}] must be a table, got {v!r}")
     sc = Scenario(**kw, extra=extra, source=source)
     n_lanes = sc.bridge.build().n_lanes
     if len(sc.traffic.adtt_per_lane) != n_lanes:

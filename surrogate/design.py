@@ -286,7 +286,14 @@ class DesignSpace:
         return out
 
 
-def add_antithetic(design, below_phi_n0: float, replicates: int, *, phi_n0: float | None = None):
+def add_antithetic(
+    design,
+    below_phi_n0: float,
+    replicates: int,
+    *,
+    phi_n0: float | None = None,
+    warn: bool = True,
+):
     """A design with antithetic partner runs for its smooth-road points.
 
     Every point whose phi(n0) (``exp(log_phi_n0)``, else ``phi_n0``) lies below
@@ -303,6 +310,9 @@ def add_antithetic(design, below_phi_n0: float, replicates: int, *, phi_n0: floa
     below_phi_n0 : threshold, m³/cycle, > 0.
     replicates : the design's replicates per point (those below it get partners).
     phi_n0 : roughness of every point when the design has no ``log_phi_n0``, m³/cycle.
+    warn : log a warning when the threshold lies below or above every point (False for a
+        batch of a few points added to a design, e.g. ``doe run --augment``, where one
+        side being empty says nothing about the threshold).
     """
     import numbers
 
@@ -349,12 +359,17 @@ def add_antithetic(design, below_phi_n0: float, replicates: int, *, phi_n0: floa
         out["antithetic"] = 0
     below = phi < float(thr)
     plain = out["antithetic"].to_numpy() == 0
-    if plain.any() and not below[plain].any():
+    if warn and plain.any() and not below[plain].any():
         log.warning(
             "antithetic_below_phi_n0 = %g m³/cycle lies below every design point's phi(n0) "
             "(smallest %g): no antithetic partner runs", thr, float(phi[plain].min()),
         )  # fmt: skip
-    elif plain.any() and below[plain].all() and float(phi[plain].max()) > float(phi[plain].min()):
+    elif (
+        warn
+        and plain.any()
+        and below[plain].all()
+        and float(phi[plain].max()) > float(phi[plain].min())
+    ):
         log.warning(
             "antithetic_below_phi_n0 = %g m³/cycle lies above every design point's phi(n0) "
             "(largest %g): every point gets a partner, also on rough roads, where the "
@@ -362,10 +377,14 @@ def add_antithetic(design, below_phi_n0: float, replicates: int, *, phi_n0: floa
             thr, float(phi[plain].max()),
         )  # fmt: skip
     base = out[below & plain]
+    # a design that has its partners already keeps them once (applying this twice is a
+    # no-op); the design's own rows are never dropped (say two designs concatenated with
+    # the same point ids: their runs differ by seed)
+    pair = ["point_id", "replicate", "seed"]
+    have = pd.MultiIndex.from_frame(out.loc[out["antithetic"] == 1, pair])
+    base = base[~pd.MultiIndex.from_frame(base[pair]).isin(have)]
     partners = base.assign(antithetic=1)  # replicate r's index: the pair is (r, antithetic)
     both = pd.concat([out, partners], ignore_index=True)
-    # a design that has its partners already keeps them once (applying this twice is a no-op)
-    both = both.drop_duplicates(["point_id", "replicate", "antithetic"], keep="first")
     return both.sort_values(
         ["point_id", "antithetic", "replicate"], ignore_index=True, kind="stable"
     )

@@ -450,3 +450,64 @@ def test_train_counts_its_partner_runs():
 
     df = pd.DataFrame({"status": ["ok", "ok", "failed", "ok"], "antithetic": [0, 1, 1, 1]})
     assert _n_antithetic(df) == 2 and _n_antithetic(df.drop(columns="antithetic")) == 0
+
+
+# --- from the review of the follow-up ------------------------------------------------------
+
+
+def test_add_antithetic_keeps_every_row_of_the_design(quick_space, caplog):
+    """Two designs concatenated with the same point ids: idempotence dropped the second
+    one's rows (drop_duplicates on point_id, replicate, antithetic)."""
+    a, b = quick_space.design(4, 2, seed=1), quick_space.design(4, 2, seed=2)
+    both = pd.concat([a, b], ignore_index=True)
+    thr = _thr(both)
+    out = add_antithetic(both, thr, 2)
+    plain = out[out.antithetic == 0]
+    assert len(plain) == len(both) and set(plain.seed) == set(both.seed)
+    below = both[np.exp(both.log_phi_n0) < thr]
+    assert sorted(out[out.antithetic == 1].seed) == sorted(below.seed)
+    assert add_antithetic(out, thr, 2).equals(out)  # still idempotent
+    # a batch of a few points (doe run --augment) may lie on one side: no warning asked
+    with caplog.at_level("WARNING"):
+        add_antithetic(a, 1e-12, 2, warn=False)
+        add_antithetic(a, 1.0, 2, warn=False)
+    assert caplog.text == ""
+
+
+def test_a_later_section_that_is_not_a_table_is_one_line(tmp_path, capsys):
+    """`report = 5` (or doe/surrogate) above the tables: every command ended in an internal
+    TypeError once check_sections parsed them all."""
+    from experiments.cli import main
+
+    for sec in ("doe", "surrogate", "report"):
+        cfg = tmp_path / f"{sec}.toml"
+        cfg.write_text(f"{sec} = 5\n[bridge]\nspan_m = 24.0\n")
+        with pytest.raises(physics.ConfigError, match=rf"\[{sec}\] must be a table"):
+            physics.load_scenario(cfg)
+        assert main(["deterioration", "--config", str(cfg), "--json"]) == 2
+        err = capsys.readouterr().err
+        assert "must be a table" in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_store_ok_not_in_design_counts_a_repeated_run_once(tmp_path, capsys):
+    """A design whose rows repeat a run key (only the categorical inputs vary) made
+    store_ok_not_in_design negative (-4 here): rep.n_ok counts each repeated row."""
+    import json
+
+    cfg = _config(tmp_path, "")
+    text = cfg.read_text()
+    for old, new in (
+        ("speed_range_mps = [11.5, 28.5]", "speed_range_mps = [20.0, 20.0]\n"
+                                           "phi_n0_range = [4e-6, 4e-6]"),
+        ("penetration_range_um = [0.0, 5500.0]", "penetration_range_um = [0.0, 0.0]"),
+    ):  # fmt: skip
+        assert old in text
+        text = text.replace(old, new)
+    cfg.write_text(text)
+    from experiments.cli import main
+
+    args = ["doe", "--config", str(cfg), "--store", str(tmp_path / "d.sqlite"), "--json",
+            "--replicates", "1", "--no-progress"]  # fmt: skip
+    assert main([*args, "--n", "8"]) == 0  # 8 rows, 4 runs (2 vehicles x 2 lanes)
+    out = json.loads(capsys.readouterr().out)
+    assert (out["run_now"], out["store_ok"], out["store_ok_not_in_design"]) == (4, 4, 0)
