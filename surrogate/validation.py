@@ -138,7 +138,14 @@ def _plain(antithetic, n: int, groups=None):
     a = np.asarray(antithetic)
     if a.shape != (n,):
         raise InputError(f"antithetic must have one flag per run, shape ({n},), got {a.shape}")
-    flags = a.astype(float) if a.dtype.kind in "biuf" else np.full(n, np.nan)
+    if a.dtype.kind in "biuf":
+        flags = a.astype(float)
+    elif a.dtype.kind == "O":  # a pandas object column (e.g. 0/1 beside pd.NA, filled)
+        import numbers
+
+        flags = np.array([float(x) if isinstance(x, numbers.Real) else np.nan for x in a])
+    else:
+        flags = np.full(n, np.nan)
     bad = ~np.isin(flags, (0.0, 1.0))
     if bad.any():
         raise InputError(

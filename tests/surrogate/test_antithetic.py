@@ -511,3 +511,17 @@ def test_store_ok_not_in_design_counts_a_repeated_run_once(tmp_path, capsys):
     assert main([*args, "--n", "8"]) == 0  # 8 rows, 4 runs (2 vehicles x 2 lanes)
     out = json.loads(capsys.readouterr().out)
     assert (out["run_now"], out["store_ok"], out["store_ok_not_in_design"]) == (4, 4, 0)
+
+
+def test_point_metrics_take_flags_of_an_object_column():
+    """0/1 in an object column (a pandas column that held pd.NA, filled with 0) were
+    refused as 'got 0'; text is still refused."""
+    g = np.repeat(np.arange(4), 3)
+    y = np.random.default_rng(1).normal(size=12) + g
+    args = (y, g, g + 0.1, np.zeros(12), np.full(12, 0.5), np.exp(g + 0.1))
+    a = np.where(np.arange(12) % 3 == 2, 1, 0)
+    want = point_metrics(*args, a)
+    got = point_metrics(*args, pd.Series(list(a[:-1]) + [pd.NA]).fillna(1).to_numpy())
+    assert got == want
+    with pytest.raises(physics.InputError, match="0 or 1"):
+        point_metrics(*args, np.array(["0"] * 12, dtype=object))
