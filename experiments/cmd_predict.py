@@ -51,7 +51,10 @@ def cmd_predict(args) -> int:
     if args.config is not None:
         from physics import load_scenario
 
+        from .common import check_sections
+
         sc = load_scenario(args.config)
+        check_sections(sc)  # as every command: a misplaced key is refused, not ignored
     model = StressSurrogate.load(args.model, scenario=sc)
     if not args.input.is_file():
         raise InputError(f"input file {str(args.input)!r} does not exist")

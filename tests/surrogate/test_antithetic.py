@@ -392,6 +392,17 @@ def test_a_misplaced_option_is_refused_by_every_command(tmp_path, capsys):
         err = capsys.readouterr().err
         assert code == 2 and "antithetic_below_phi_n0" in err and table in err, (table, err)
         assert len(err.strip().splitlines()) == 1 and not store.exists()
+        out = tmp_path / f"{table}.csv"
+        for cmd in (
+            ["deterioration", "--config", str(cfg)],
+            ["simulate", "--config", str(cfg)],
+            ["predict", "--config", str(cfg), "--model", str(tmp_path / "m.pt"),
+             "--input", str(tmp_path / "in.csv"), "--output", str(out)],
+        ):  # fmt: skip
+            code = main(cmd)
+            err = capsys.readouterr().err
+            assert code == 2 and "antithetic_below_phi_n0" in err, (cmd[0], table, err)
+        assert not out.exists()
 
 
 def test_add_antithetic_refuses_bad_input_and_is_idempotent(quick_space, caplog):
