@@ -164,7 +164,13 @@ speed-averaged states against 64 speeds x 32 physics replicates, one thread):
   -13.8, C = 0, 16 replicates every 0.25 m/s: two different models miss the same -0.05
   to -0.07 at 22-26 m/s, where the mean of ln D_p varies with a period of 3-4 m/s, finer
   than the 12 harmonics of r(C)/v resolve there). 16 or 20 harmonics: within the seed
-  scatter (1.17-1.52 / 2.14-2.63; states 5-8 of 8), not adopted.
+  scatter (1.17-1.52 / 2.14-2.63; states 5-8 of 8), not adopted; nor sin/cos of the third
+  mode's (6.71 Hz) crossing phase as two more inputs (lane 1: 2.68 and 2.18). Rerun with
+  the option itself (``benchmarks/bench_doe_edges.py --seeds 6001 6002 --setting preset``,
+  R only): 1.12 / 2.19 and 0.92 / 2.22, 6 and 7 of 8 states (RMS 1.9, 1.7 %). The
+  report's own DOE (seed 2014): R 2.2-2.5 / 2.8-2.9, 5-6 of 8 states, over two trainings
+  that differ in the order of the runs; network seeds 1 and 2 on it give 1.43 / 2.53 and
+  1.82 / 3.01: the training's own scatter is about +-0.5 in lane 0.
 """
 
 from __future__ import annotations
