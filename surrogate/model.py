@@ -165,7 +165,8 @@ speed-averaged states against 64 speeds x 32 physics replicates, one thread):
   to -0.07 at 22-26 m/s, where the mean of ln D_p varies with a period of 3-4 m/s, finer
   than the 12 harmonics of r(C)/v resolve there). 16 or 20 harmonics: within the seed
   scatter (1.17-1.52 / 2.14-2.63; states 5-8 of 8), not adopted; nor sin/cos of the third
-  mode's (6.71 Hz) crossing phase as two more inputs (lane 1: 2.68 and 2.18). Rerun with
+  mode's (6.71 Hz) crossing phase as two more inputs (lane 1: 2.68 and 2.18), nor 200
+  epochs (1.34 / 2.41, 1.22 / 2.18) or 128x128 (1.33 / 2.58, 1.50 / 2.26). Rerun with
   the option itself (``benchmarks/bench_doe_edges.py --seeds 6001 6002 --setting preset``,
   R only): 1.12 / 2.19 and 0.92 / 2.22, 6 and 7 of 8 states (RMS 1.9, 1.7 %). The
   report's own DOE (seed 2014): R 2.2-2.5 / 2.8-2.9, 5-6 of 8 states, over two trainings
