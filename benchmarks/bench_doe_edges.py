@@ -158,9 +158,7 @@ def one(sc, work: Path, name: str, over: dict, seed: int, vals: dict, ref) -> di
     space = DesignSpace.from_scenario(sc, doe)
     store, mfile = work / f"{name}-{seed}.sqlite", work / f"m_{name}-{seed}.pt"
     t0 = time.perf_counter()
-    design = space.design(doe.n_points, doe.replicates, method=doe.method, seed=seed,
-                          edges=doe.edges,
-                          antithetic_below_phi_n0=doe.antithetic_below_phi_n0)  # fmt: skip
+    design = space.design_of(doe)  # doe.seed is seed
     with RunStore(store, physics_model_version(sc)) as st:
         rep = run_doe(sc, design, st, names=space.names, progress=False)
         df = st.to_frame()

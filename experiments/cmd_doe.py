@@ -122,14 +122,7 @@ def _doe_run(args) -> int:
         chunk_size=args.chunk,
     )
     space = DesignSpace.from_scenario(sc, doe)
-    design = space.design(
-        doe.n_points,
-        doe.replicates,
-        method=doe.method,
-        seed=doe.seed,
-        edges=doe.edges,
-        antithetic_below_phi_n0=doe.antithetic_below_phi_n0,
-    )
+    design = space.design_of(doe)
     with RunStore(args.store, physics_model_version(sc)) as st:
         if args.augment:
             design = pd.concat(

@@ -47,7 +47,14 @@ from physics.errors import InputError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Variable", "DesignSpace", "EdgeDensity", "replicate_seed", "add_antithetic"]
+__all__ = [
+    "Variable",
+    "DesignSpace",
+    "EdgeDensity",
+    "replicate_seed",
+    "add_antithetic",
+    "antithetic_flags",
+]
 
 
 @dataclass(frozen=True)
@@ -276,6 +283,19 @@ class DesignSpace:
             out = add_antithetic(out, antithetic_below_phi_n0, int(replicates), phi_n0=phi_n0)
         return out
 
+    def design_of(self, doe):
+        """The training design a :class:`surrogate.config.DoeConfig` asks for: its points,
+        replicates, method, seed, edge densities and antithetic partners (``bridgelife doe``
+        and the report's DOE stage make it here, so an option reaches both)."""
+        return self.design(
+            doe.n_points,
+            doe.replicates,
+            method=doe.method,
+            seed=doe.seed,
+            edges=doe.edges,
+            antithetic_below_phi_n0=doe.antithetic_below_phi_n0,
+        )
+
     def point_values(self, row) -> dict:
         """The design variables of a row (a namedtuple or mapping), as plain Python."""
         get = (lambda k: getattr(row, k)) if hasattr(row, "_fields") else row.__getitem__
@@ -284,6 +304,29 @@ class DesignSpace:
             x = get(v.name)
             out[v.name] = _level(x) if v.categorical else float(x)
         return out
+
+
+def antithetic_flags(values, what: str) -> np.ndarray:
+    """``values`` (a column or array of antithetic flags) as int 0/1, or a one-line
+    InputError naming ``what`` and the first bad value: NaN, a string or anything but 0
+    and 1 (numbers in an object column, e.g. 0/1 beside a filled pd.NA, are taken)."""
+    import numbers
+
+    a = np.asarray(values)
+    if a.dtype.kind in "biuf":
+        f = a.astype(float)
+    elif a.dtype.kind == "O":
+        f = np.array(
+            [float(x) if isinstance(x, numbers.Real) else np.nan for x in a.ravel()]
+        ).reshape(a.shape)
+    else:
+        f = np.full(a.shape, np.nan)
+    bad = ~np.isin(f, (0.0, 1.0))
+    if bad.any():
+        v = a[bad].ravel()[0]
+        v = v.item() if isinstance(v, np.generic) else v  # 2, not np.int64(2)
+        raise InputError(f"{what} must hold 0 or 1, got {v!r} ({int(bad.sum())} row(s))")
+    return f.astype(np.int64)
 
 
 def add_antithetic(
@@ -350,11 +393,7 @@ def add_antithetic(
         )
     out = design.copy()
     if "antithetic" in out:
-        own = pd.to_numeric(out["antithetic"], errors="coerce")
-        if not own.isin((0, 1)).all():
-            bad = out["antithetic"][~own.isin((0, 1))].iloc[0]
-            raise InputError(f"the design's antithetic column must hold 0 or 1, got {bad!r}")
-        out["antithetic"] = own.astype(int)
+        out["antithetic"] = antithetic_flags(out["antithetic"], "the design's antithetic column")
     else:
         out["antithetic"] = 0
     below = phi < float(thr)

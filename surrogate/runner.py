@@ -103,15 +103,10 @@ def _design_inputs(row: dict, names: list[str], lane: int) -> dict:
 
 def _check_antithetic(design) -> None:
     """A design's ``antithetic`` column, when it has one, holds only 0 and 1."""
-    if "antithetic" not in design:
-        return
-    col = design["antithetic"]
-    bad = col[~col.isin([0, 1]) | col.isna()]
-    if len(bad):
-        raise InputError(
-            f"design column antithetic must hold 0 or 1, got {bad.tolist()[0]!r} "
-            f"({len(bad)} row(s))"
-        )
+    if "antithetic" in design:
+        from .design import antithetic_flags
+
+        antithetic_flags(design["antithetic"], "design column antithetic")
 
 
 def pending_runs(design, names: list[str], store, *, lane: int = 0) -> list[dict]:

@@ -138,20 +138,9 @@ def _plain(antithetic, n: int, groups=None):
     a = np.asarray(antithetic)
     if a.shape != (n,):
         raise InputError(f"antithetic must have one flag per run, shape ({n},), got {a.shape}")
-    if a.dtype.kind in "biuf":
-        flags = a.astype(float)
-    elif a.dtype.kind == "O":  # a pandas object column (e.g. 0/1 beside pd.NA, filled)
-        import numbers
+    from .design import antithetic_flags
 
-        flags = np.array([float(x) if isinstance(x, numbers.Real) else np.nan for x in a])
-    else:
-        flags = np.full(n, np.nan)
-    bad = ~np.isin(flags, (0.0, 1.0))
-    if bad.any():
-        raise InputError(
-            f"antithetic flags must be 0 or 1, got {a[bad][0]!r} ({int(bad.sum())} run(s))"
-        )
-    plain = flags == 0
+    plain = antithetic_flags(a, "antithetic flags") == 0
     if plain.all():
         return None
     if groups is not None:

@@ -31,14 +31,7 @@ def run_doe_stage(sc, store_path: Path, *, progress: bool = False) -> dict:
 
     doe = DoeConfig.from_scenario(sc)
     space = DesignSpace.from_scenario(sc, doe)
-    design = space.design(
-        doe.n_points,
-        doe.replicates,
-        method=doe.method,
-        seed=doe.seed,
-        edges=doe.edges,
-        antithetic_below_phi_n0=doe.antithetic_below_phi_n0,
-    )
+    design = space.design_of(doe)
     with RunStore(store_path, physics_model_version(sc)) as st:
         rep = run_doe(
             sc, design, st, names=space.names, chunk_size=doe.chunk_size, progress=progress
