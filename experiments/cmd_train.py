@@ -22,6 +22,7 @@ __all__ = ["cmd_train", "add_parser"]
 
 _COLS = [
     ("mean_z2", "mean z2", "{:.2f}"),
+    ("mean_z2_se", "+- se", "{:.2f}"),  # standard error of mean z2 over the points
     ("r2_noise_corrected", "R2 (nc)", "{:.4f}"),
     ("r2_raw", "R2 raw", "{:.4f}"),
     ("rmse_noise_corrected", "RMSE nc", "{:.4f}"),

@@ -9,7 +9,11 @@ is judged per lane (the lane split would inflate any pooled R²) by
   variance; for points with fewer than 8 replicates the lane's pooled within-point
   variance replaces s_j^2, which is too noisy there). A model that is right to within
   the noise gives mean z^2 near 1 ((n_j - 1) / (n_j - 3) for a z that is Student t
-  with n_j - 1 degrees of freedom);
+  with n_j - 1 degrees of freedom). Its standard error over the points,
+  s(z^2) / sqrt(n_points), is reported beside it (``mean_z2_se``): z^2 is chi^2-like, so
+  mean z^2 over 32 points scatters by about +-0.4 from one validation DOE to another (on
+  the default scenario the same model gave 2.9 on 32 points of a lane and 2.0 on the 256
+  of the DOE that contains them);
 * the noise-corrected R² = 1 - (mean (ybar - mu_hat)^2 - mean se^2) / (var(ybar) -
   mean se^2): the share of the variance of the true point means that the model
   explains, after subtracting the sampling noise of the replicate means from both;
@@ -113,8 +117,12 @@ def _mean_metrics(t: dict) -> dict:
     mse = float(np.mean(err**2))
     var_y = float(np.var(t["ybar"], ddof=1)) if len(err) > 1 else float("nan")
     noise = float(np.mean(se2))
+    z2 = err**2 / se2
     return {
-        "mean_z2": float(np.mean(err**2 / se2)),
+        "mean_z2": float(np.mean(z2)),
+        # its own standard error over the points: mean z^2 of a few dozen points scatters
+        # by about +-0.4 around the model's expected value (z^2 is chi^2-like, sd ~ 1.4-2)
+        "mean_z2_se": float(np.std(z2, ddof=1) / math.sqrt(len(z2))) if len(z2) > 1 else None,
         "r2_raw": 1.0 - mse / var_y if var_y > 0 else float("nan"),
         "r2_noise_corrected": 1.0 - (mse - noise) / (var_y - noise)
         if var_y > noise
@@ -169,6 +177,7 @@ def point_metrics(y, groups, mu_hat, logpdf, pit, damage_hat, antithetic=None) -
     Returns
     -------
     dict of floats (None where undefined): n_points, n_runs, median_replicates, mean_z2,
+    mean_z2_se (the standard error of mean_z2 over the points, s(z^2) / sqrt(n_points)),
     r2_raw, r2_noise_corrected, rmse, rmse_noise_corrected, bias, within_point_var,
     between_point_var, damage_mean_rel_error (1 - mean Dbar/Dhat, unbiased),
     damage_mean_abs_rel_error, nll, coverage_50, coverage_90.

@@ -59,6 +59,29 @@ def test_known_model_error_is_recovered():
     assert m["r2_raw"] < r2_true - 0.004
 
 
+def test_standard_error_of_mean_z2_matches_its_scatter_between_validation_does():
+    """200 independent validation DOEs of 32 points x 32 replicates, exact mean: the reported
+    mean_z2_se equals the scatter of mean_z2 from DOE to DOE. For t with 31 dof,
+    var z^2 = E t^4 - (E t^2)^2 = 3 31^2 / (29 27) - (31/29)^2 = 2.54, so the SE of a
+    32-point mean is 0.282."""
+    z2, se = [], []
+    for k in range(200):
+        y, g, _, mu_hat, sd = _synthetic(n_points=32, seed=100 + k)
+        m = point_metrics(y, g, mu_hat, np.zeros_like(y), np.full_like(y, 0.5), np.exp(mu_hat))
+        z2.append(m["mean_z2"])
+        se.append(m["mean_z2_se"])
+    # the mean of 200 se (each itself noisy: z^2 has a heavy tail) and the sd of 200 means,
+    # each within about 3 of its own standard errors (about 0.01 and 0.02)
+    assert np.mean(se) == pytest.approx(0.282, abs=0.035)
+    assert np.std(z2, ddof=1) == pytest.approx(0.282, abs=0.06)
+    # the interval mean_z2 +- 2 se covers E z^2 in about 95 % of the DOEs (SE 1.5 %)
+    cover = np.mean(np.abs(np.array(z2) - 31 / 29) <= 2 * np.array(se))
+    assert 0.88 <= cover <= 0.99
+    y, g, _, mu_hat, _ = _synthetic(n_points=1, seed=3)
+    one = point_metrics(y, g, mu_hat, np.zeros_like(y), np.full_like(y, 0.5), np.exp(mu_hat))
+    assert one["mean_z2"] is not None and one["mean_z2_se"] is None  # one point: no SE
+
+
 def test_few_replicates_use_pooled_variance():
     y, g, _, mu_hat, sd = _synthetic(reps=2, seed=2)
     m = point_metrics(y, g, mu_hat, np.zeros_like(y), np.full_like(y, 0.5), np.exp(mu_hat))

@@ -127,6 +127,7 @@ def validation_section(ctx) -> Section:
         "lane": "lane",
         "n_points": "points",
         "mean_z2": "mean z²",
+        "mean_z2_se": "± SE of mean z²",
         "r2_noise_corrected": "noise-corrected R²",
         "rmse": "RMSE of mean ln D_p",
         "damage_mean_rel_error": "mean rel. error of E[D_p]",
@@ -140,7 +141,8 @@ def validation_section(ctx) -> Section:
         f"The surrogate ({ctx.model.form}, hidden {list(ctx.model.hidden)}) was trained on "
         f"{ctx.model.n_train_runs_} runs at {ctx.model.n_train_points_} design points. "
         "Metrics are per lane and noise-aware: z is the error of the predicted mean ln D_p in "
-        "standard errors of the replicate mean (≈ 1 when the model is right to within the noise). "
+        "standard errors of the replicate mean (≈ 1 when the model is right to within the noise); "
+        "mean z² is itself an average over points and its standard error is shown beside it. "
         f"On the report's own fresh physics points the largest per-lane mean z² is {fmt(worst, '.3g')}."
     )
     if baselines:
@@ -162,7 +164,8 @@ def validation_section(ctx) -> Section:
             Figure("figures/parity.png", "Surrogate mean ln D_p against the physics replicate "
                    "means (±2 SE) at the speed study's points."),
             Table(table, "Validation metrics per lane", "tables/validation.csv", columns=cols,
-                  formats={"n_points": "d", "mean_z2": ".3g", "r2_noise_corrected": ".3f",
+                  formats={"n_points": "d", "mean_z2": ".3g", "mean_z2_se": ".2g",
+                           "r2_noise_corrected": ".3f",
                            "rmse": ".3f", "damage_mean_rel_error": ".3f",
                            "coverage_50": ".2f", "coverage_90": ".2f"}),
         ),
