@@ -172,13 +172,15 @@ speed-averaged states against 64 speeds x 32 physics replicates, one thread):
   report's own DOE (seed 2014): R 2.2-2.5 / 2.8-2.9, 5-6 of 8 states, over two trainings
   that differ in the order of the runs; network seeds 1 and 2 on it give 1.43 / 2.53 and
   1.82 / 3.01: the training's own scatter is about +-0.5 in lane 0.
-* The size of the validation DOE. R has 32 points per lane, and z^2 is chi^2-like (sd
-  1.4-2 here), so its mean over a lane scatters by about +-0.4 between validation DOEs.
-  Rerun on the same points with fresh seeds, the model of that last report gave 1.76 /
-  2.25 against R's 2.51 / 2.91. The DOE of 512 points (256 per lane) at R's seed, whose
-  first 64 points are R's, gives the same model 1.54 +- 0.16 / 1.96 +- 0.18; network seeds
-  1 and 2 1.40 / 1.82 and 1.48 / 1.89; the two other design seeds 1.72 / 1.64 and 1.56 /
-  1.58. The paper preset now validates on it (``[surrogate] validation_points = 512``,
+* The size of the validation DOE. R has 32 points per lane, and z^2 is chi^2-like and
+  heavy-tailed (sd 2.3 / 3.0 per lane here), so its mean over a lane scatters by about
+  +-0.4 / 0.5 between validation DOEs. Rerun on the same points with fresh seeds, the
+  model of the last report before this change gave 1.76 / 2.25 against R's 2.51 / 2.91.
+  The DOE of 512 points (256 per lane) at R's seed, whose first 64 points are R's, gives
+  that model 1.54 +- 0.16 / 1.96 +- 0.18; network seeds 1 and 2 on its runs 1.40 / 1.82
+  and 1.48 / 1.89; the two other design seeds 1.72 / 1.64 and 1.56 / 1.58; the report
+  trained after the change (a cold run: the runs in another order) 1.48 +- 0.14 / 1.93
+  +- 0.18, and 2.1 / 3.0 on R. The paper preset now validates on it (``[surrogate] validation_points = 512``,
   16,384 runs, about 30 s), and the metrics report mean z^2's standard error over the
   points (``mean_z2_se``). Where the error sits: products of the residuals against two
   independent 32-replicate sets of R, D and F (an estimate of the model's squared error

@@ -348,7 +348,8 @@ def _outcome(store, todo, n_cached, sched) -> tuple[int, str | None]:
 def run_validation_doe(scenario, path, *, config=None, progress: bool = False):
     """The fresh validation DOE of ``[surrogate] validation_points`` x
     ``validation_replicates`` (Sobol' points, ``validation_seed``) run into its own store
-    at ``path``; its runs as a DataFrame, or None when it has no points.
+    at ``path``; its runs (only this design's, whatever else the store holds) as a
+    DataFrame, or None when it has no points.
 
     ``config``: a :class:`surrogate.surrogate_config.SurrogateConfig` (default: the
     scenario's). ``bridgelife train`` and the report both validate on it.
@@ -369,7 +370,15 @@ def run_validation_doe(scenario, path, *, config=None, progress: bool = False):
     design = space.design(
         cfg.validation_points, cfg.validation_replicates, method="sobol", seed=cfg.validation_seed
     )
+    from .store import run_key
+
     with RunStore(path, physics_model_version(scenario)) as st:
         run_doe(scenario, design, st, names=space.names, chunk_size=doe.chunk_size,
                 progress=progress).raise_if_interrupted()  # fmt: skip
-        return st.to_frame()
+        df = st.to_frame()
+        # only this design's runs: a store kept from a larger DOE or another seed holds more
+        keys = {
+            run_key(_design_inputs(row, space.names, 0), int(row["seed"]), st.model_version)
+            for row in design.to_dict("records")
+        }
+        return df[df["key"].isin(keys)].reset_index(drop=True)

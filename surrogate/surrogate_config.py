@@ -163,6 +163,19 @@ class SurrogateConfig:
         d["patience"] = int(self.patience) or None
         return {**d, "random_state": self.seed, "m": float(m)}
 
+    def validation_settings(self) -> dict:
+        """What the validation metrics depend on besides the model and its training runs: the
+        validation DOE's size and seed and the baselines. Recorded beside the metrics
+        (``metrics_["validation_settings"]``), so that a reused model whose metrics came from
+        other settings is validated again."""
+        return {
+            "validation_points": int(self.validation_points),
+            "validation_replicates": int(self.validation_replicates),
+            "validation_seed": int(self.validation_seed),
+            "baselines": bool(self.baselines),
+            "gp_max_runs": int(self.gp_max_runs),
+        }
+
     @staticmethod
     def check_keys(scenario) -> None:
         """Refuse an unknown key or a value of the wrong type in ``[surrogate]`` (one line),

@@ -10,10 +10,12 @@ is judged per lane (the lane split would inflate any pooled R²) by
   variance replaces s_j^2, which is too noisy there). A model that is right to within
   the noise gives mean z^2 near 1 ((n_j - 1) / (n_j - 3) for a z that is Student t
   with n_j - 1 degrees of freedom). Its standard error over the points,
-  s(z^2) / sqrt(n_points), is reported beside it (``mean_z2_se``): z^2 is chi^2-like, so
-  mean z^2 over 32 points scatters by about +-0.4 from one validation DOE to another (on
-  the default scenario the same model gave 2.9 on 32 points of a lane and 2.0 on the 256
-  of the DOE that contains them);
+  s(z^2) / sqrt(n_points), is reported beside it (``mean_z2_se``): z^2 is chi^2-like and
+  heavy-tailed (its sd is 2.3 / 3.0 per lane on the default scenario), so mean z^2 over 32
+  points scatters by about +-0.4 / 0.5 from one validation DOE to another (the report's
+  model: 2.1 / 3.0 on the first 32 points of each lane, 1.48 / 1.93 on all 256 of the DOE
+  that contains them). With few points the SE is itself low by a few % (the tail is
+  undersampled);
 * the noise-corrected R² = 1 - (mean (ybar - mu_hat)^2 - mean se^2) / (var(ybar) -
   mean se^2): the share of the variance of the true point means that the model
   explains, after subtracting the sampling noise of the replicate means from both;

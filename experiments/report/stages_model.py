@@ -109,7 +109,6 @@ def surrogate_stage(
     from surrogate import StressSurrogate
     from surrogate.store import RunStore
     from surrogate.surrogate_config import SurrogateConfig
-    from surrogate.validation import validation_report
     from surrogate.version import physics_model_version
 
     params = surrogate_params(sc)
@@ -118,18 +117,35 @@ def surrogate_stage(
     with RunStore(store_path, physics_model_version(sc)) as st:
         df = st.to_frame()
         model, reason = (None, "--retrain") if retrain else _reusable(model_path, st, df, params)
+    cfg = SurrogateConfig.from_scenario(sc)
     if model is not None:
         log.info("surrogate: reusing %s (%s)", model_path, reason)
+        if model.metrics_.get("validation_settings") != cfg.validation_settings():
+            log.info("surrogate: validation settings changed: validating the reused model again")
+            _validate(model, df, sc, cfg, model_path, progress)
+            model.save(model_path)
+            reason += "; validated again (validation settings changed)"
         return model, {"reused": True, "reason": reason}
     log.info("surrogate: training on %d runs (%s)", len(df), reason)
     model = StressSurrogate(**params).fit(df, progress=progress)
-    cfg = SurrogateConfig.from_scenario(sc)
+    _validate(model, df, sc, cfg, model_path, progress)
+    model.save(model_path)
+    return model, {"reused": False, "reason": reason}
+
+
+def _validate(model, df, sc, cfg, model_path: Path, progress: bool) -> None:
+    """The validation DOE's metrics (and the baselines') into ``model.metrics_``, with the
+    settings they came from."""
+    from surrogate.validation import validation_report
+
     val = validation_runs(sc, model_path.with_name("validation.sqlite"), progress=progress)
+    for k in ("validation", "validation_by_lane_vehicle", "residual_trends", "baselines",
+              "baselines_by_lane_vehicle", "baseline_fit_runs"):  # fmt: skip
+        model.metrics_.pop(k, None)  # none survive from other settings
     model.metrics_.update(
         validation_report(
             model, df, val, baselines=cfg.baselines, gp_max_runs=cfg.gp_max_runs,
             random_state=cfg.seed,
         )
     )
-    model.save(model_path)
-    return model, {"reused": False, "reason": reason}
+    model.metrics_["validation_settings"] = cfg.validation_settings()

@@ -291,3 +291,40 @@ def test_paper_preset_can_see_the_web_thickness():
     t0, faces = cfg.plate_thickness
     left = t0 - faces * doe.penetration_range_um[1] * 1e-3
     assert left == pytest.approx(sc.deterioration.min_thickness_m * 1e3)
+
+
+def test_a_reused_model_is_validated_again_when_the_validation_settings_change(tmp_path):
+    """The report reuses a saved model whose runs and hyper-parameters match; its metrics
+    came from the validation DOE of that time, so a change of [surrogate] validation_points
+    (or replicates, seed, baselines) validates it again instead of showing stale numbers."""
+    import tomllib
+
+    from experiments.report.stages_model import run_doe_stage, surrogate_stage
+    from physics.config import scenario_from_mapping
+
+    data = tomllib.loads((CONFIGS / "quick.toml").read_text())
+    data["doe"].update(n_points=24, replicates=1)
+    data["surrogate"] = {"hidden": [8], "epochs": 3, "validation_points": 4,
+                         "validation_replicates": 2, "baselines": False, "patience": 0}  # fmt: skip
+
+    def sc_with(**v):
+        return scenario_from_mapping({**data, "surrogate": {**data["surrogate"], **v}})
+
+    sc = sc_with()
+    store, model_path = tmp_path / "runs.sqlite", tmp_path / "model.pt"
+    run_doe_stage(sc, store)
+    m1, info1 = surrogate_stage(sc, store, model_path)
+    assert not info1["reused"]
+    n_val = {k: v["n_points"] for k, v in m1.metrics_["validation"].items()}
+    assert sum(n_val.values()) == 4
+    m2, info2 = surrogate_stage(sc, store, model_path)
+    assert info2["reused"] and "validated again" not in info2["reason"]
+    sc2 = sc_with(validation_points=2)
+    m3, info3 = surrogate_stage(sc2, store, model_path)
+    assert info3["reused"] and "validated again" in info3["reason"]
+    assert sum(v["n_points"] for v in m3.metrics_["validation"].values()) == 2
+    assert m3.metrics_["validation_settings"]["validation_points"] == 2
+    # saved: the next report with these settings reuses it as it is
+    m4, info4 = surrogate_stage(sc2, store, model_path)
+    assert info4["reused"] and "validated again" not in info4["reason"]
+    assert sum(v["n_points"] for v in m4.metrics_["validation"].values()) == 2

@@ -238,3 +238,28 @@ def test_an_interrupted_doe_report_re_raises(quick, quick_space, tmp_path):
         rep.raise_if_interrupted()
     _run(quick, quick_space, tmp_path / "b.sqlite", quick_space.design(2, 1, seed=1)) \
         .raise_if_interrupted()  # not interrupted: nothing
+
+
+def test_validation_doe_returns_only_its_own_runs(quick, tmp_path):
+    """A validation store kept from a larger DOE (or another seed) holds more runs than the
+    design asks for: only the design's are handed on, the rest stay stored."""
+    import dataclasses
+
+    from surrogate.runner import run_validation_doe
+    from surrogate.surrogate_config import SurrogateConfig
+
+    cfg = dataclasses.replace(
+        SurrogateConfig.from_scenario(quick), validation_points=4, validation_replicates=2
+    )
+    path = tmp_path / "v.sqlite"
+    big = run_validation_doe(quick, path, config=cfg)
+    small = run_validation_doe(quick, path, config=dataclasses.replace(cfg, validation_points=2))
+    other = run_validation_doe(
+        quick, path, config=dataclasses.replace(cfg, validation_points=2, validation_seed=77)
+    )
+    assert len(big) == 8 and len(small) == 4 and len(other) == 4
+    # Sobol' prefixes: the 2-point DOE is the first 2 points of the 4-point one
+    assert set(small["key"]) < set(big["key"])
+    assert not set(other["key"]) & set(big["key"])
+    with RunStore(path, readonly=True) as st:
+        assert st.counts()["ok"] == 12

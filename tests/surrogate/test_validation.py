@@ -74,9 +74,10 @@ def test_standard_error_of_mean_z2_matches_its_scatter_between_validation_does()
     # each within about 3 of its own standard errors (about 0.01 and 0.02)
     assert np.mean(se) == pytest.approx(0.282, abs=0.035)
     assert np.std(z2, ddof=1) == pytest.approx(0.282, abs=0.06)
-    # the interval mean_z2 +- 2 se covers E z^2 in about 95 % of the DOEs (SE 1.5 %)
+    # the interval mean_z2 +- 2 se covers E z^2 in about 90 % of the DOEs, not 95 %: z^2 is
+    # heavy-tailed and the se of 32 points is low by about 5 % (over 6,000 DOEs); SE 2 %
     cover = np.mean(np.abs(np.array(z2) - 31 / 29) <= 2 * np.array(se))
-    assert 0.88 <= cover <= 0.99
+    assert 0.83 <= cover <= 0.97
     y, g, _, mu_hat, _ = _synthetic(n_points=1, seed=3)
     one = point_metrics(y, g, mu_hat, np.zeros_like(y), np.full_like(y, 0.5), np.exp(mu_hat))
     assert one["mean_z2"] is not None and one["mean_z2_se"] is None  # one point: no SE
