@@ -179,8 +179,9 @@ speed-averaged states against 64 speeds x 32 physics replicates, one thread):
   The DOE of 512 points (256 per lane) at R's seed, whose first 64 points are R's, gives
   that model 1.54 +- 0.16 / 1.96 +- 0.18; network seeds 1 and 2 on its runs 1.40 / 1.82
   and 1.48 / 1.89; the two other design seeds 1.72 / 1.64 and 1.56 / 1.58; the report
-  trained after the change (a cold run: the runs in another order) 1.48 +- 0.14 / 1.93
-  +- 0.18, and 2.1 / 3.0 on R. The paper preset now validates on it (``[surrogate] validation_points = 512``,
+  trained after the change (cold runs: the runs in other orders) 1.48 +- 0.14 / 1.93 +-
+  0.18 and 1.51 +- 0.15 / 1.96 +- 0.19, and 2.1 / 3.0 and 2.2 / 3.0 on R; 6 of 8 states
+  in both. The paper preset now validates on it (``[surrogate] validation_points = 512``,
   16,384 runs, about 30 s), and the metrics report mean z^2's standard error over the
   points (``mean_z2_se``). Where the error sits: products of the residuals against two
   independent 32-replicate sets of R, D and F (an estimate of the model's squared error

@@ -13,7 +13,7 @@ is judged per lane (the lane split would inflate any pooled R²) by
   s(z^2) / sqrt(n_points), is reported beside it (``mean_z2_se``): z^2 is chi^2-like and
   heavy-tailed (its sd is 2.3 / 3.0 per lane on the default scenario), so mean z^2 over 32
   points scatters by about +-0.4 / 0.5 from one validation DOE to another (the report's
-  model: 2.1 / 3.0 on the first 32 points of each lane, 1.48 / 1.93 on all 256 of the DOE
+  model: 2.2 / 3.0 on the first 32 points of each lane, 1.51 / 1.96 on all 256 of the DOE
   that contains them). With few points the SE is itself low by a few % (the tail is
   undersampled);
 * the noise-corrected R² = 1 - (mean (ybar - mu_hat)^2 - mean se^2) / (var(ybar) -
