@@ -11,7 +11,9 @@ from dataclasses import asdict, dataclass
 from typing import Literal
 
 from physics.errors import ConfigError, InputError
-from physics.validation import NUMBER, check_table
+from physics.validation import NUMBER, check_memory, check_table
+
+from .config import DESIGN_RUN_BYTES
 
 __all__ = ["SurrogateConfig", "MAX_HARMONICS", "first_consumed_plate"]
 
@@ -120,6 +122,13 @@ class SurrogateConfig:
                 f"need validation_points >= 0 and validation_replicates >= 2, got "
                 f"{self.validation_points}, {self.validation_replicates}"
             )
+        runs = int(self.validation_points) * int(self.validation_replicates)
+        check_memory(  # before training, as [doe] is checked before its DOE
+            f"[surrogate] a validation DOE of validation_points={self.validation_points} x "
+            f"validation_replicates={self.validation_replicates} ({runs:.3g} runs)",
+            runs * DESIGN_RUN_BYTES,
+            "lower validation_points or validation_replicates",
+        )
         if not 0 <= int(self.speed_harmonics) <= MAX_HARMONICS:
             raise ConfigError(
                 f"speed_harmonics must be in [0, {MAX_HARMONICS}], got {self.speed_harmonics}"

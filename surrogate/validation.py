@@ -14,8 +14,10 @@ is judged per lane (the lane split would inflate any pooled R²) by
   heavy-tailed (its sd is 2.3 / 3.0 per lane on the default scenario), so mean z^2 over 32
   points scatters by about +-0.4 / 0.5 from one validation DOE to another (the report's
   model: 2.2 / 3.0 on the first 32 points of each lane, 1.51 / 1.96 on all 256 of the DOE
-  that contains them). With few points the SE is itself low by a few % (the tail is
-  undersampled);
+  that contains them). The SE is itself estimated from that heavy-tailed z^2 and runs
+  low where the tail is undersampled: by about 5 % at 32 points x 32 replicates, by a
+  quarter to a third at 8 x 8 or 24 x 3 (simulated with an exact model); with few points
+  read it as a lower bound;
 * the noise-corrected R² = 1 - (mean (ybar - mu_hat)^2 - mean se^2) / (var(ybar) -
   mean se^2): the share of the variance of the true point means that the model
   explains, after subtracting the sampling noise of the replicate means from both;
@@ -470,9 +472,15 @@ def validation_report(
     -------
     dict: ``holdout``, ``sanity`` and, with ``val_df``, ``validation`` (per lane),
     ``validation_by_lane_vehicle``, ``residual_trends`` and, with ``baselines``,
-    ``baselines``, ``baselines_by_lane_vehicle`` and ``baseline_fit_runs``.
+    ``baselines``, ``baselines_by_lane_vehicle`` and ``baseline_fit_runs``; and
+    ``validation_left_out`` (categorical input -> levels) when ``val_df`` has runs of
+    levels the model was not trained on: they are left out, with a warning.
     """
     rep = {"holdout": model.metrics_.get("holdout"), "sanity": physics_sanity(model)}
+    if val_df is not None and len(val_df):
+        val_df, left = _known_levels(model, val_df)
+        if left:
+            rep["validation_left_out"] = left
     if val_df is not None and len(val_df):
         rep["validation"] = evaluate(model, val_df)
         rep["validation_by_lane_vehicle"] = evaluate(model, val_df, by=("lane", "vehicle"))
@@ -480,6 +488,31 @@ def validation_report(
         if baselines:
             rep.update(_baselines(model, train_df, val_df, gp_max_runs, random_state))
     return rep
+
+
+def _known_levels(model, val_df):
+    """``val_df`` without the runs of a vehicle or lane the model was not trained on (a store
+    of one lane validated on a DOE of both: the model cannot predict them, and the error
+    used to come only after the validation DOE had run), and what was left out, logged."""
+    import logging
+
+    keep = np.ones(len(val_df), bool)
+    left = {}
+    for name, levels in model.levels_.items():
+        if name not in val_df:
+            continue
+        known = val_df[name].isin(list(levels)).to_numpy()
+        if not known.all():
+            left[name] = sorted({str(v) for v in val_df[name][~known]})
+        keep &= known
+    if left:
+        logging.getLogger("bridgelife").warning(
+            "validation DOE: %d of %d runs left out, at levels the model was not trained on "
+            "(%s)", int((~keep).sum()), len(keep),
+            "; ".join(f"{k} {', '.join(v)}" for k, v in left.items()),
+        )  # fmt: skip
+        val_df = val_df[keep]
+    return val_df, left
 
 
 def _baselines(model, train_df, val_df, gp_max_runs: int, random_state: int) -> dict:

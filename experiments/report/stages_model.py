@@ -140,7 +140,7 @@ def _validate(model, df, sc, cfg, model_path: Path, progress: bool) -> None:
 
     val = validation_runs(sc, model_path.with_name("validation.sqlite"), progress=progress)
     for k in ("validation", "validation_by_lane_vehicle", "residual_trends", "baselines",
-              "baselines_by_lane_vehicle", "baseline_fit_runs"):  # fmt: skip
+              "baselines_by_lane_vehicle", "baseline_fit_runs", "validation_left_out"):  # fmt: skip
         model.metrics_.pop(k, None)  # none survive from other settings
     model.metrics_.update(
         validation_report(

@@ -191,6 +191,14 @@ def test_config_is_strict(table, match):
         SurrogateConfig.from_scenario(_scenario(table))
 
 
+@pytest.mark.parametrize("table", [{"validation_replicates": 10**12},
+                                   {"validation_points": 10**13}])  # fmt: skip
+def test_a_validation_doe_beyond_memory_is_refused_before_any_work(table):
+    """As [doe] is: with a memory estimate naming the settings (before, train trained, then
+    built the design in a loop until it ran out of memory)."""
+    with pytest.raises(InputError, match=r"\[surrogate\] a validation DOE of validation_points"):
+        SurrogateConfig.from_scenario(_scenario(table))
+
 def test_damage_mean_error_is_unbiased_with_few_replicates():
     """Kills: mean(Dhat / Dbar) - 1, biased by about +CV^2 / n (here +0.45)."""
     y, g, mu, mu_hat, sd = _synthetic(n_points=4000, reps=2, sd=0.8, seed=3)
@@ -302,3 +310,22 @@ def test_damage_error_sources_separates_mean_spread_and_shape():
         damage_error_sources(d[:, :1], mu, sd)
     with pytest.raises(InputError, match="> 0"):
         damage_error_sources(-d, mu, sd)
+
+
+def test_validation_leaves_out_levels_the_model_was_not_trained_on(runs, caplog):
+    """A model of one lane validated on a DOE of both: the other lane's runs are left out
+    with a warning, not an error after the validation DOE has run."""
+    from surrogate import StressSurrogate
+    from surrogate.validation import validation_report
+
+    one = runs[runs["lane"].astype(int) == 0]
+    m = StressSurrogate(hidden=(8,), epochs=3, random_state=1).fit(one)
+    with caplog.at_level("WARNING", logger="bridgelife"):
+        rep = validation_report(m, one, runs, baselines=False)
+    assert rep["validation_left_out"] == {"lane": ["1"]}
+    assert set(rep["validation"]) == {"lane_0"}
+    n1 = int((runs["lane"].astype(int) == 1).sum())
+    assert f"{n1} of {len(runs)} runs left out" in caplog.text
+    assert rep["validation"]["lane_0"]["n_runs"] == len(one)
+    both = validation_report(m, one, one, baselines=False)
+    assert "validation_left_out" not in both

@@ -142,7 +142,8 @@ def validation_section(ctx) -> Section:
         f"{ctx.model.n_train_runs_} runs at {ctx.model.n_train_points_} design points. "
         "Metrics are per lane and noise-aware: z is the error of the predicted mean ln D_p in "
         "standard errors of the replicate mean (≈ 1 when the model is right to within the noise); "
-        "mean z² is itself an average over points and its standard error is shown beside it. "
+        "mean z² is itself an average over points and its standard error is shown beside it "
+        "(a lower bound where a lane has few points: z² is heavy-tailed). "
         f"On the report's own fresh physics points the largest per-lane mean z² is {fmt(worst, '.3g')}."
     )
     if baselines:
