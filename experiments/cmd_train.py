@@ -198,7 +198,11 @@ def _print_table(out: dict) -> None:
         if "split" in info.get("network", "")
         else ""
     )
-    print(_HOLDOUT_NOTE.format(refit=refit))
+    if info.get("held_out") is False and not info.get("n_points"):
+        print("* holdout: no design point was held out (validation_fraction x points < 1, or "
+              "too few points); the validation DOE of fresh points is the reference")  # fmt: skip
+    else:
+        print(_HOLDOUT_NOTE.format(refit=refit))
     if "baseline_fit_runs" in met:
         n = met["baseline_fit_runs"]
         print(

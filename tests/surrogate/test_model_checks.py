@@ -183,3 +183,12 @@ def test_warm_start_of_unknown_points_is_labelled_not_held_out(model, runs):
     new = StressSurrogate(hidden=(16,), epochs=2, random_state=3).fit(runs, warm_start=old)
     assert new.metrics_["holdout_info"]["held_out"] is False
     assert model.metrics_["holdout_info"]["held_out"] is True
+
+
+def test_no_hold_out_is_said_so_in_the_metadata(runs):
+    """validation_fraction 0 (or too few points for one): the metadata must not claim a
+    held-out split network and early stopping that did not happen."""
+    m = StressSurrogate(hidden=(8,), epochs=2, validation_fraction=0.0, random_state=1).fit(runs)
+    info = m.metrics_["holdout_info"]
+    assert info["held_out"] is False and info["n_points"] == 0
+    assert "no point held out" in info["network"] and info["early_stopping"].startswith("none")
