@@ -90,12 +90,16 @@ def test_rerun_reuses_store_model_and_curves(report):
     _, out, first = report
     cached = {p: p.stat().st_mtime_ns for p in (out / "cache").rglob("*.json")}
     assert any(p.parent.name == "life" for p in cached)
+    validation_csv = (out / "tables" / "validation.csv").read_bytes()
     rc = main(["report", "--config", str(QUICK), "--out", str(out), "--no-progress"])
     assert rc == 0
     again = json.loads((out / "summary.json").read_text())
     assert again["doe"]["n_run"] == 0 and again["doe"]["n_cached"] == again["doe"]["n_design_runs"]
     assert again["surrogate"]["reused"]
     assert again["lives"] == first["lives"]
+    # the reused model's metrics (read back from its file) make the same table, columns and
+    # rows in the same order, as the freshly trained one's did
+    assert (out / "tables" / "validation.csv").read_bytes() == validation_csv
     # the life curves and the sensitivity study are read back, not computed and written again
     # (not a timing: a timed assertion fails on a loaded machine)
     assert {p: p.stat().st_mtime_ns for p in (out / "cache").rglob("*.json")} == cached

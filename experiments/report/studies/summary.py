@@ -92,10 +92,12 @@ def _metrics_frame(metrics: dict, source: str):
     import pandas as pd
 
     rows = []
-    for lane, m in metrics.items():
+    # keys sorted: a saved model's metrics come back sorted (persist.save), so a cold and a
+    # warm report write the same columns in the same order
+    for lane, m in sorted(metrics.items()):
         if not isinstance(m, dict) or "mean_z2" not in m:
             continue
-        rows.append({"model": source, "lane": lane.replace("lane_", ""), **m})
+        rows.append({"model": source, "lane": lane.replace("lane_", ""), **dict(sorted(m.items()))})
     return pd.DataFrame(rows)
 
 
@@ -115,7 +117,7 @@ def validation_section(ctx) -> Section:
         _metrics_frame(met.get("holdout") or {}, "surrogate, held-out DOE points"),
         _metrics_frame(met.get("validation") or {}, "surrogate, validation DOE"),
     ]
-    for name, m in (met.get("baselines") or {}).items():
+    for name, m in sorted((met.get("baselines") or {}).items()):
         frames.append(_metrics_frame(m, f"{name} baseline, validation DOE"))
     frames.append(
         _metrics_frame(evaluate(ctx.model, ctx.physics_points), "surrogate, fresh report points")
@@ -151,6 +153,7 @@ def validation_section(ctx) -> Section:
     else:
         text += " No baselines were fitted ([surrogate] baselines = false or no validation DOE)."
     sanity = met.get("sanity") or {}
+    sanity = {veh: dict(sorted(ch.items())) for veh, ch in sorted(sanity.items())}
     bad = [f"{veh}: {k}" for veh, ch in sanity.items() for k, c in ch.items() if not c["ok"]]
     checks = [f"{veh} {k} ×{fmt(c['ratio'], '.3g')}" for veh, ch in sanity.items()
               for k, c in ch.items()]
