@@ -112,6 +112,7 @@ def _validation_path(args, cfg) -> Path | None:
 
 def cmd_train(args) -> int:
     """Fit, validate, save; print the metrics table (or JSON)."""
+    from physics import InputError
     from surrogate import StressSurrogate, load_torch
     from surrogate.surrogate_config import SurrogateConfig
     from surrogate.validation import validation_report
@@ -120,6 +121,11 @@ def cmd_train(args) -> int:
     sc = scenario(args)
     cfg = SurrogateConfig.from_scenario(sc, epochs=args.epochs, seed=args.seed)
     vpath = _validation_path(args, cfg)
+    if args.plot is not None and vpath is None:
+        raise InputError(
+            "--plot draws the validation DOE: drop --no-validation or set [surrogate] "
+            "validation_points > 0"
+        )
     df = _training_runs(args, sc)
     progress = not args.no_progress and sys.stderr.isatty()
     model = StressSurrogate(**cfg.estimator_params(sc.cycles.m))
@@ -136,10 +142,12 @@ def cmd_train(args) -> int:
     model.metrics_.update(rep)
     write_atomic(args.out, model.save)
     if args.plot is not None and val is not None:
+        from surrogate.validation import runs_at_known_levels
+
         from .plots_surrogate import plot_validation
 
         args.plot.mkdir(exist_ok=True)
-        plot_validation(model, val, args.plot)
+        plot_validation(model, runs_at_known_levels(model, val, warn=False)[0], args.plot)
     out = {
         "model": str(args.out),
         "form": model.form,

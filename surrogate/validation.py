@@ -61,6 +61,7 @@ __all__ = [
     "physics_sanity",
     "residual_trends",
     "validation_report",
+    "runs_at_known_levels",
     "damage_error_sources",
 ]
 
@@ -478,7 +479,7 @@ def validation_report(
     """
     rep = {"holdout": model.metrics_.get("holdout"), "sanity": physics_sanity(model)}
     if val_df is not None and len(val_df):
-        val_df, left = _known_levels(model, val_df)
+        val_df, left = runs_at_known_levels(model, val_df)
         if left:
             rep["validation_left_out"] = left
     if val_df is not None and len(val_df):
@@ -490,10 +491,11 @@ def validation_report(
     return rep
 
 
-def _known_levels(model, val_df):
+def runs_at_known_levels(model, val_df, *, warn: bool = True):
     """``val_df`` without the runs of a vehicle or lane the model was not trained on (a store
     of one lane validated on a DOE of both: the model cannot predict them, and the error
-    used to come only after the validation DOE had run), and what was left out, logged."""
+    used to come only after the validation DOE had run), and what was left out
+    (categorical input -> levels), logged when ``warn``."""
     import logging
 
     keep = np.ones(len(val_df), bool)
@@ -505,12 +507,13 @@ def _known_levels(model, val_df):
         if not known.all():
             left[name] = sorted({str(v) for v in val_df[name][~known]})
         keep &= known
-    if left:
+    if left and warn:
         logging.getLogger("bridgelife").warning(
             "validation DOE: %d of %d runs left out, at levels the model was not trained on "
             "(%s)", int((~keep).sum()), len(keep),
             "; ".join(f"{k} {', '.join(v)}" for k, v in left.items()),
         )  # fmt: skip
+    if left:
         val_df = val_df[keep]
     return val_df, left
 

@@ -1,6 +1,8 @@
 """``bridgelife train`` and ``bridgelife predict`` on a tiny store (few epochs)."""
 
 import json
+import shutil
+import sqlite3
 from pathlib import Path
 
 import pandas as pd
@@ -138,3 +140,31 @@ def test_train_refuses_store_of_other_physics(trained, capsys):
         == 2
     )
     assert "version" in capsys.readouterr().err
+
+
+def test_plot_without_validation_is_refused_and_a_one_lane_store_plots(trained, capsys):
+    """--plot draws the validation DOE: with --no-validation it is refused before any work
+    (it used to write nothing and say nothing); a store of one lane validates and plots
+    that lane (the other lane's validation runs are left out, with a warning)."""
+    from surrogate.store import RunStore
+
+    d, cfg, store = trained
+    out = d / "np.pt"
+    capsys.readouterr()
+    args = ["train", "--config", str(cfg), "--store", str(store), "--out", str(out)]
+    assert main([*args, "--no-validation", "--plot", str(d / "np"), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "--plot draws the validation DOE" in err and err.count("\n") == 1
+    assert not out.exists() and not (d / "np").exists()
+    one = d / "one.sqlite"
+    with RunStore(store, readonly=True) as st:
+        df = st.to_frame()
+    lane0 = set(df.loc[df["lane"].astype(int) == 0, "key"])
+    shutil.copy(store, one)
+    with sqlite3.connect(one) as con:
+        con.executemany("DELETE FROM runs WHERE key = ?", [(k,) for k in set(df["key"]) - lane0])
+    args = ["train", "--config", str(cfg), "--store", str(one), "--out", str(d / "one.pt")]
+    assert main([*args, "--json", "--plot", str(d / "one"), "--no-progress"]) == 0
+    met = json.loads(capsys.readouterr().out)["metrics"]
+    assert met["validation_left_out"] == {"lane": ["1"]} and set(met["validation"]) == {"lane_0"}
+    assert (d / "one" / "parity.png").exists()
