@@ -25,7 +25,7 @@ from physics.errors import InputError
 
 from .store import temporary_beside
 
-__all__ = ["save_model", "load_model", "FORMAT"]
+__all__ = ["save_model", "load_model", "prediction_digest", "FORMAT"]
 
 FORMAT = "bridgelife-stress-surrogate/1"
 
@@ -51,26 +51,10 @@ def _jsonable(v):
     return v
 
 
-def save_model(model, path) -> None:
-    """Write a fitted StressSurrogate to ``path`` (written to a temporary file, renamed).
-
-    Parameters
-    ----------
-    model : a fitted :class:`surrogate.StressSurrogate`.
-    path : the file to write (``.pt`` by convention).
-
-    Raises
-    ------
-    ValueError
-        Metadata that is not JSON-serialisable without NaN/Infinity (not expected: NaN
-        metrics are stored as null).
-    OSError
-        The file cannot be written (the temporary file is removed).
-    """
-    import torch
-
+def _meta(model) -> dict:
+    """The JSON metadata of a fitted model, as saved."""
     net = model.net_
-    meta = {
+    return {
         "format": FORMAT,
         "params": _jsonable(model.get_params()),
         "input_names": list(model.input_names_),
@@ -94,6 +78,37 @@ def save_model(model, path) -> None:
         "fit_time_s": model.fit_time_s_,
         "metrics": _jsonable(model.metrics_),
     }
+
+
+def prediction_digest(model) -> str:
+    """SHA-256 of what a fitted model's predictions depend on: its metadata less the
+    recorded metrics and fit time, and its network state. A model validated again (new
+    metrics, same network) keeps its digest, so results cached on it stay valid."""
+    meta = {k: v for k, v in _meta(model).items() if k not in ("metrics", "fit_time_s")}
+    state = {k: v.detach().cpu() for k, v in model.net_.state_dict().items()}
+    return _checksum(json.dumps(meta, sort_keys=True, allow_nan=False), state)
+
+
+def save_model(model, path) -> None:
+    """Write a fitted StressSurrogate to ``path`` (written to a temporary file, renamed).
+
+    Parameters
+    ----------
+    model : a fitted :class:`surrogate.StressSurrogate`.
+    path : the file to write (``.pt`` by convention).
+
+    Raises
+    ------
+    ValueError
+        Metadata that is not JSON-serialisable without NaN/Infinity (not expected: NaN
+        metrics are stored as null).
+    OSError
+        The file cannot be written (the temporary file is removed).
+    """
+    import torch
+
+    net = model.net_
+    meta = _meta(model)
     meta_json = json.dumps(meta, sort_keys=True, allow_nan=False)
     state = {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
     blob = {

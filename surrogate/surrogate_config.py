@@ -177,13 +177,17 @@ class SurrogateConfig:
         validation DOE's size and seed and the baselines. Recorded beside the metrics
         (``metrics_["validation_settings"]``), so that a reused model whose metrics came from
         other settings is validated again."""
-        return {
+        if int(self.validation_points) == 0:  # no DOE: nothing else matters
+            return {"validation_points": 0}
+        out = {
             "validation_points": int(self.validation_points),
             "validation_replicates": int(self.validation_replicates),
             "validation_seed": int(self.validation_seed),
             "baselines": bool(self.baselines),
-            "gp_max_runs": int(self.gp_max_runs),
         }
+        if self.baselines:
+            out["gp_max_runs"] = int(self.gp_max_runs)
+        return out
 
     @staticmethod
     def check_keys(scenario) -> None:

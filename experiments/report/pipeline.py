@@ -15,7 +15,6 @@ Every stage reports progress (:mod:`experiments.report.stages`).
 from __future__ import annotations
 
 import datetime as _dt
-import hashlib
 import logging
 import math
 import time
@@ -117,7 +116,11 @@ def run_report(
                 sc, out / "runs.sqlite", out / "model.pt", retrain=retrain, progress=show
             )
         ctx = ReportContext(sc, raw, cfg, model, out, progress=show)
-        ctx.model_digest = hashlib.sha256((out / "model.pt").read_bytes()).hexdigest()
+        # what the model predicts, not its file: a model validated again (new metrics in
+        # model.pt, the same network) keeps the life, sensitivity and check caches
+        from surrogate.persist import prediction_digest
+
+        ctx.model_digest = prediction_digest(model)
         with stages.stage("physics points"):
             ctx.physics_points = st.physics_points(
                 sc, doe_info["space"], cfg, out / "points.sqlite", progress=show

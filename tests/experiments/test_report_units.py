@@ -301,6 +301,7 @@ def test_a_reused_model_is_validated_again_when_the_validation_settings_change(t
 
     from experiments.report.stages_model import run_doe_stage, surrogate_stage
     from physics.config import scenario_from_mapping
+    from surrogate.persist import prediction_digest
 
     data = tomllib.loads((CONFIGS / "quick.toml").read_text())
     data["doe"].update(n_points=24, replicates=1)
@@ -328,3 +329,20 @@ def test_a_reused_model_is_validated_again_when_the_validation_settings_change(t
     m4, info4 = surrogate_stage(sc2, store, model_path)
     assert info4["reused"] and "validated again" not in info4["reason"]
     assert sum(v["n_points"] for v in m4.metrics_["validation"].values()) == 2
+    # baselines on, then off again: the second validation drops the first one's baselines
+    m5, _ = surrogate_stage(sc_with(validation_points=2, baselines=True), store, model_path)
+    assert set(m5.metrics_["baselines"]) == {"quadratic", "gp"}
+    m6, info6 = surrogate_stage(sc2, store, model_path)
+    assert "validated again" in info6["reason"] and "baselines" not in m6.metrics_
+    assert "baseline_fit_runs" not in m6.metrics_
+    # another validation seed: other points
+    m7, info7 = surrogate_stage(sc_with(validation_points=2, validation_seed=5), store, model_path)
+    assert "validated again" in info7["reason"]
+    assert m7.metrics_["validation_settings"]["validation_seed"] == 5
+    # settings that cannot change the metrics do not validate again
+    _, info8 = surrogate_stage(
+        sc_with(validation_points=2, validation_seed=5, gp_max_runs=7), store, model_path
+    )
+    assert "validated again" not in info8["reason"]  # no baselines: their cap is moot
+    # the network is the one trained first: what caches downstream are keyed on is unchanged
+    assert prediction_digest(m7) == prediction_digest(m1)

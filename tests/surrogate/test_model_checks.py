@@ -192,3 +192,23 @@ def test_no_hold_out_is_said_so_in_the_metadata(runs):
     info = m.metrics_["holdout_info"]
     assert info["held_out"] is False and info["n_points"] == 0
     assert "no point held out" in info["network"] and info["early_stopping"].startswith("none")
+
+
+def test_prediction_digest_follows_the_network_not_the_metrics(model, tmp_path):
+    """What the report keys its life and check caches on: stable through save and load and
+    a change of the recorded metrics; changed by any change of the network."""
+    import copy
+
+    from surrogate.persist import prediction_digest
+
+    d = prediction_digest(model)
+    model.save(tmp_path / "m.pt")
+    back = StressSurrogate.load(tmp_path / "m.pt")
+    assert prediction_digest(back) == d
+    back.metrics_["validation"] = {"lane_0": {"mean_z2": 1.0}}
+    back.fit_time_s_ = 123.0
+    assert prediction_digest(back) == d
+    other = copy.deepcopy(back)
+    with torch.no_grad():
+        next(other.net_.parameters()).view(-1)[0] += 1e-6
+    assert prediction_digest(other) != d

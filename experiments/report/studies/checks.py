@@ -55,6 +55,7 @@ def run_checks(ctx) -> dict:
 
     from reliability.check import physics_check
     from surrogate import StressSurrogate
+    from surrogate.persist import prediction_digest
     from surrogate.store import RunStore
     from surrogate.version import physics_model_version
 
@@ -71,7 +72,7 @@ def run_checks(ctx) -> dict:
         if blob["rounds"] == 0 or checked.exists():
             if blob["rounds"]:
                 ctx.model = StressSurrogate.load(checked, scenario=sc)
-                ctx.model_digest = hashlib.sha256(checked.read_bytes()).hexdigest()
+                ctx.model_digest = prediction_digest(ctx.model)
             log.info("physics check reused from %s", cache.name)
             return {**blob, "table": pd.DataFrame(**blob["table"]), "reused": True}
     _copy_store(out / "runs.sqlite", out / "checks.sqlite")
@@ -81,7 +82,7 @@ def run_checks(ctx) -> dict:
     if res.rounds:
         res.model.save(checked)
         ctx.model = res.model
-        ctx.model_digest = hashlib.sha256(checked.read_bytes()).hexdigest()
+        ctx.model_digest = prediction_digest(ctx.model)
     blob = {
         "table": _json_safe(res.table.to_dict(orient="split", index=False)),
         "rounds": int(res.rounds),
