@@ -411,15 +411,14 @@ def _holdout_info(model, n_held: int, before: set, warm_start=None) -> dict:
     # a warm start that does not know its training points (an old file): its points may
     # be among the held-out ones, so they are not held out from the final network
     unknown = warm_start is not None and not warm
+    excluded = f"{len(before)} point(s) the warm-start model was trained on" if warm else ""
     if n_held == 0:  # validation_fraction 0, or too few (new) points to hold one out
         return {
             "held_out": False,
             "n_points": 0,
             "network": "final (no point held out)",
             "early_stopping": "none: the fixed epoch count (no point held out)",
-            "excluded": f"{len(before)} point(s) the warm-start model was trained on"
-            if warm
-            else "",
+            "excluded": excluded,
         }
     return {
         "held_out": not unknown,
@@ -429,7 +428,7 @@ def _holdout_info(model, n_held: int, before: set, warm_start=None) -> dict:
         if model.epoch_selection == "fixed"
         else "the held-out likelihood chose the epoch: optimistic; the fresh "
         "validation DOE is the reference",
-        "excluded": f"{len(before)} point(s) the warm-start model was trained on" if warm else "",
+        "excluded": excluded,
     }
 
 

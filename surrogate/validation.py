@@ -62,6 +62,7 @@ __all__ = [
     "residual_trends",
     "validation_report",
     "runs_at_known_levels",
+    "VALIDATION_KEYS",
     "damage_error_sources",
 ]
 
@@ -125,8 +126,7 @@ def _mean_metrics(t: dict) -> dict:
     z2 = err**2 / se2
     return {
         "mean_z2": float(np.mean(z2)),
-        # its own standard error over the points: mean z^2 of a few dozen points scatters
-        # by about +-0.4 around the model's expected value (z^2 is chi^2-like, sd ~ 1.4-2)
+        # its own standard error over the points (see the module docstring)
         "mean_z2_se": float(np.std(z2, ddof=1) / math.sqrt(len(z2))) if len(z2) > 1 else None,
         "r2_raw": 1.0 - mse / var_y if var_y > 0 else float("nan"),
         "r2_noise_corrected": 1.0 - (mse - noise) / (var_y - noise)
@@ -446,6 +446,19 @@ def physics_sanity(model) -> dict:
             checks["lane0_over_lane1"] = ratio("lane", *model.levels_["lane"][:2])
         out[veh] = {k: {"ratio": v, "ok": bool(v > 1.0)} for k, v in checks.items()}
     return out
+
+
+#: The keys of :func:`validation_report` that depend on the validation DOE and the
+#: baselines: what validating a model again replaces (none may survive from other settings).
+VALIDATION_KEYS = (
+    "validation",
+    "validation_by_lane_vehicle",
+    "residual_trends",
+    "validation_left_out",
+    "baselines",
+    "baselines_by_lane_vehicle",
+    "baseline_fit_runs",
+)
 
 
 def validation_report(

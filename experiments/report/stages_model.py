@@ -111,13 +111,13 @@ def surrogate_stage(
     from surrogate.surrogate_config import SurrogateConfig
     from surrogate.version import physics_model_version
 
-    params = surrogate_params(sc)
+    cfg = SurrogateConfig.from_scenario(sc)
+    params = cfg.estimator_params(sc.cycles.m)  # surrogate_params(sc), without a second parse
     # opened as a writer, like the DOE stage, though only read: the last connection to
     # close then checkpoints and removes runs.sqlite-wal / -shm (a read-only one cannot)
     with RunStore(store_path, physics_model_version(sc)) as st:
         df = st.to_frame()
         model, reason = (None, "--retrain") if retrain else _reusable(model_path, st, df, params)
-    cfg = SurrogateConfig.from_scenario(sc)
     if model is not None:
         log.info("surrogate: reusing %s (%s)", model_path, reason)
         if model.metrics_.get("validation_settings") != cfg.validation_settings():
@@ -136,12 +136,11 @@ def surrogate_stage(
 def _validate(model, df, sc, cfg, model_path: Path, progress: bool) -> None:
     """The validation DOE's metrics (and the baselines') into ``model.metrics_``, with the
     settings they came from."""
-    from surrogate.validation import validation_report
+    from surrogate.validation import VALIDATION_KEYS, validation_report
 
     val = validation_runs(sc, model_path.with_name("validation.sqlite"), progress=progress)
-    for k in ("validation", "validation_by_lane_vehicle", "residual_trends", "baselines",
-              "baselines_by_lane_vehicle", "baseline_fit_runs", "validation_left_out"):  # fmt: skip
-        model.metrics_.pop(k, None)  # none survive from other settings
+    for k in VALIDATION_KEYS:  # none survive from other settings
+        model.metrics_.pop(k, None)
     model.metrics_.update(
         validation_report(
             model, df, val, baselines=cfg.baselines, gp_max_runs=cfg.gp_max_runs,
