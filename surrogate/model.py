@@ -194,6 +194,19 @@ speed-averaged states against 64 speeds x 32 physics replicates, one thread):
   ln D_p of each (speed, C, vehicle, lane) from physics as a further input (lane 1 2.35 ->
   2.17 on R, D, F for two designs, lane 0 1.3 -> 1.5) or as an offset of the mean (2.26 /
   2.31, lane 0 unchanged): the deterministic crossing response is not what is missed.
+* Twice the points. The DOE of 32,768 points (its first 16,384 are the former preset's
+  design; with the antithetic partners 49,152 runs) gives on the report's 512 x 32
+  validation DOE mean z^2 1.41 +- 0.13 / 1.53 +- 0.15 per lane (network seed 1: 1.38 /
+  1.49; 60 epochs instead of 120: 1.37 / 1.67) against 1.51 +- 0.15 / 1.96 +- 0.19 for the
+  16,384 points, and 7 of 8 speed-averaged states in the benchmark (and against
+  32-replicate physics, both network seeds) against 6. The state that remains outside is
+  hs20, lane 0, average road at the plate allowance (C = 5.5 mm): +6.6 % against a
+  tolerance of 4.4 %. Against 64 speeds x 16 physics replicates on that road and lane,
+  the models (16,384 or 32,768 points, either seed, 60 or 120 epochs; nested designs, so
+  they share training runs) show one shape of error in C: -2 to -4 % at 4 mm, +1 to +3 %
+  at 5.3 mm, +3 to +7 % at 5.45 mm, -0.5 to +4 % at 5.5 mm (standard error 0.8-0.9 %),
+  where D_p doubles from 4.5 to 5.5 mm; not resolved. The paper preset takes the 32,768
+  points: its cold report takes about 2 minutes longer (DOE 106 s, surrogate 226 s).
 """
 
 from __future__ import annotations
