@@ -158,6 +158,7 @@ def cmd_train(args) -> int:
         "fit_time_s": model.fit_time_s_,
         "model_version": model.model_version_,
         "metrics": model.metrics_,
+        "baseline_wins": baseline_wins(model.metrics_),
     }
     if args.json:
         emit(out, True)
@@ -172,6 +173,21 @@ _HOLDOUT_NOTE = (
     "* holdout: held-out design points of the split network, whose epoch they chose "
     "(early stopping, optimistic){refit}; the validation DOE of fresh points is the reference"
 )
+
+
+def baseline_wins(met: dict) -> list[dict]:
+    """Where a baseline has a smaller mean z^2 than the surrogate on the validation DOE:
+    ``[{"lane", "baseline", "baseline_mean_z2", "surrogate_mean_z2"}]`` (empty if none, or
+    without a validation DOE)."""
+    out = []
+    sur = met.get("validation") or {}
+    for name, by_lane in (met.get("baselines") or {}).items():
+        for lane, m in by_lane.items():
+            a, b = m.get("mean_z2"), (sur.get(lane) or {}).get("mean_z2")
+            if a is not None and b is not None and a < b:
+                out.append({"lane": lane, "baseline": name, "baseline_mean_z2": a,
+                            "surrogate_mean_z2": b})  # fmt: skip
+    return out
 
 
 def _n_antithetic(df) -> int:
@@ -217,6 +233,12 @@ def _print_table(out: dict) -> None:
             "baselines fitted on the same store: "
             + ", ".join(f"{k} {v} runs" for k, v in n.items())
             + " (the GP is capped at [surrogate] gp_max_runs)"
+        )
+    for w in out.get("baseline_wins", []):
+        print(
+            f"note: on the validation DOE the {w['baseline']} baseline beats the surrogate in "
+            f"{w['lane'].replace('_', ' ')} (mean z^2 {w['baseline_mean_z2']:.3g} vs "
+            f"{w['surrogate_mean_z2']:.3g})"
         )
     _print_notes(met)
 

@@ -163,7 +163,8 @@ class StressConfig:
             p = Path(model)
             if not p.exists():
                 raise InputError(f"surrogate model file {str(p)!r} does not exist")
-            model = StressSurrogate.load(p)
+            # refused unless trained on this scenario's physics model version (and m)
+            model = StressSurrogate.load(p, scenario=scenario)
         if abs(float(model.m_) - m) > 1e-12:
             raise InputError(
                 f"the surrogate's S-N slope m={model.m_} differs from the scenario's [cycles] m={m}"

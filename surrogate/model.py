@@ -102,8 +102,8 @@ speed-averaged states against 64 speeds x 32 physics replicates, one thread):
   decides whether the target is met. First left out of the paper preset because with that
   model the report's Chaboche life study had FORM retrying for minutes (the cause, a kink
   of N_c held at the stress table's end, and a retry that repeated the batch's work were
-  fixed in reliability/: 363 -> 10.7 s); now the paper preset (16,384 runs, the thickness
-  input, 120 epochs without early stopping, calibrate_spread): its cold report takes 247 s
+  fixed in reliability/: 363 -> 10.7 s); then the paper preset (16,384 runs, the thickness
+  input, up to 120 epochs, patience 0, calibrate_spread): its cold report took 247 s
   idle against 168 s for the 8,192-run preset, and moves the no-corrosion life 51 -> 52
   years and the Chaboche life 27 -> 26 years.
   ``epoch_selection = "fixed"`` (exactly 120 epochs, no choice on the held-out points):
@@ -205,8 +205,12 @@ speed-averaged states against 64 speeds x 32 physics replicates, one thread):
   the models (16,384 or 32,768 points, either seed, 60 or 120 epochs; nested designs, so
   they share training runs) show one shape of error in C: -2 to -4 % at 4 mm, +1 to +3 %
   at 5.3 mm, +3 to +7 % at 5.45 mm, -0.5 to +4 % at 5.5 mm (standard error 0.8-0.9 %),
-  where D_p doubles from 4.5 to 5.5 mm; not resolved. The paper preset takes the 32,768
-  points: its cold report takes about 2 minutes longer (DOE 106 s, surrogate 226 s).
+  where D_p doubles from 4.5 to 5.5 mm. 5.5 mm is the last of the DOE's penetration
+  levels (343.75 um apart; 5.3 and 5.45 mm lie between the last two), and as an end level
+  it holds half the runs of an inner one: the training runs of hs20, lane 0 there with
+  ln phi(n0) in (-11.5, -10.5] are 49, their mean residual -0.026 +- 0.034, so the
+  training noise there is as large as the miss. The paper preset takes the 32,768
+  points: its cold report takes about 2 minutes longer (DOE stage 108 s, surrogate 226 s).
 """
 
 from __future__ import annotations
@@ -359,13 +363,24 @@ class StressSurrogate:
         self.calibrate_spread = calibrate_spread
 
     # -- parameters ------------------------------------------------------------------------
-    def get_params(self) -> dict:
+    def get_params(self, deep: bool = True) -> dict:
+        """The constructor's parameters (scikit-learn's protocol; ``deep`` is accepted for
+        ``sklearn.base.clone``: there are no nested estimators)."""
         keys = (
             "form hidden n_components n_members epochs patience batch_size learning_rate weight_decay "
             "validation_fraction refit m random_state speed_harmonics frequency_ratio "
             "plate_thickness epoch_selection calibrate_spread"
         ).split()
         return {k: getattr(self, k) for k in keys}
+
+    def set_params(self, **params) -> StressSurrogate:
+        """Set constructor parameters (scikit-learn's protocol); an unknown name is refused."""
+        known = self.get_params()
+        for k, v in params.items():
+            if k not in known:
+                raise InputError(f"unknown parameter {k!r} of StressSurrogate")
+            setattr(self, k, v)
+        return self
 
     def _check_params(self) -> None:
         if self.form not in _FORMS:

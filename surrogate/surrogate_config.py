@@ -74,7 +74,7 @@ class SurrogateConfig:
     plate_thickness : (t_0 mm, corroding faces) of the plate the corrosion consumes
         first; the network then also sees the log of its remaining thickness (empty: not).
         In the scenario: ``plate_thickness_input = true`` (taken from the bridge and the
-        corroding faces, :func:`surrogate.evaluate.first_consumed_plate`).
+        corroding faces, :func:`surrogate.surrogate_config.first_consumed_plate`).
     epoch_selection : ``"held_out"`` (the epoch of best held-out likelihood, with
         ``patience``) or ``"fixed"`` (``epochs`` for every network; see
         :class:`surrogate.StressSurrogate`).
@@ -117,6 +117,9 @@ class SurrogateConfig:
                 raise ConfigError(f"{k} must be >= 1, got {getattr(self, k)}")
         if int(self.patience) < 0:
             raise ConfigError(f"patience must be >= 0 (0: off), got {self.patience}")
+        for k in ("seed", "validation_seed"):
+            if not 0 <= int(getattr(self, k)) <= 2**63 - 1:
+                raise ConfigError(f"{k} must be an integer in [0, 2**63 - 1], got {getattr(self, k)}")
         if int(self.validation_points) < 0 or int(self.validation_replicates) < 2:
             raise ConfigError(
                 f"need validation_points >= 0 and validation_replicates >= 2, got "
@@ -279,7 +282,7 @@ def first_consumed_plate(scenario) -> tuple[str, float, int]:
 
 def _plate_thickness(scenario) -> tuple[float, float]:
     """``plate_thickness_input = true``: (t_0 mm, faces) of the scenario's first consumed
-    plate (:func:`surrogate.evaluate.first_consumed_plate`)."""
+    plate (:func:`surrogate.surrogate_config.first_consumed_plate`)."""
     try:
         _, t0, faces = first_consumed_plate(scenario)
     except InputError as e:

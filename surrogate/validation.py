@@ -13,8 +13,8 @@ is judged per lane (the lane split would inflate any pooled R²) by
   s(z^2) / sqrt(n_points), is reported beside it (``mean_z2_se``): z^2 is chi^2-like and
   heavy-tailed (its sd is 2.3 / 3.0 per lane on the default scenario), so mean z^2 over 32
   points scatters by about +-0.4 / 0.5 from one validation DOE to another (the report's
-  model: 2.2 / 3.0 on the first 32 points of each lane, 1.51 / 1.96 on all 256 of the DOE
-  that contains them). The SE is itself estimated from that heavy-tailed z^2 and runs
+  model: 1.44 / 2.14 on the first 32 points of each lane, 1.41 / 1.53 on all 256 of the
+  DOE that contains them; the 16,384-point model before it 2.2 / 3.0 and 1.51 / 1.96). The SE is itself estimated from that heavy-tailed z^2 and runs
   low where the tail is undersampled: by about 5 % at 32 points x 32 replicates, by a
   quarter to a third at 8 x 8 or 24 x 3 (simulated with an exact model); with few points
   read it as a lower bound;

@@ -146,6 +146,17 @@ def test_unfitted_and_bad_params(runs):
     _ = pd
 
 
+def test_scikit_learn_clone_and_set_params():
+    from sklearn.base import clone
+
+    est = StressSurrogate(hidden=(16, 8), epochs=7, random_state=3)
+    c = clone(est)
+    assert c is not est and c.get_params() == est.get_params()
+    assert c.set_params(epochs=9) is c and c.epochs == 9 and est.epochs == 7
+    with pytest.raises(InputError, match="unknown parameter 'epoch'"):
+        c.set_params(epoch=3)
+
+
 def test_folded_first_layer_equals_one_hot_product(model, runs):
     """The gather of level rows equals the explicit [scaled x, one-hot] @ W + b."""
     from surrogate._inputs import encode_inputs

@@ -44,6 +44,15 @@ def test_train_json_metrics_and_plots(trained, capsys):
     assert met["baseline_fit_runs"]["quadratic"] == 48
     assert 0 < met["baseline_fit_runs"]["gp"] <= 64
     assert set(met["validation_by_lane_vehicle"]) >= {"lane_0/vehicle_hs20"}
+    # where a baseline beats the network (five epochs of an 8-unit net: somewhere) it is said
+    wins = {(lane, name) for name, b in met["baselines"].items() for lane, v in b.items()
+            if v["mean_z2"] < met["validation"][lane]["mean_z2"]}  # fmt: skip
+    assert wins and {(w["lane"], w["baseline"]) for w in out["baseline_wins"]} == wins
+    from experiments.cmd_train import _print_table
+
+    _print_table(out)
+    notes = [x for x in capsys.readouterr().out.splitlines() if "beats the surrogate" in x]
+    assert len(notes) == len(wins)
     assert "split network" in met["holdout_info"]["network"]
     assert {p.name for p in (d / "plots").iterdir()} == {
         "parity.png",
@@ -115,6 +124,8 @@ def test_predict_csv_and_bad_inputs(trained, tmp_path, capsys):
     fails([*bad, "--output", str(tmp_path / "x.csv")], "unknown vehicle")
     # another physics model version (the paper bridge) is refused
     fails([*base, "--output", str(tmp_path / "x.csv"), "--config", str(PAPER)], "version")
+    # ... and so is it by `life` (it loaded any model whose m matched)
+    fails(["life", "--config", str(PAPER), "--model", str(model)], "physics model version")
     blob = torch.load(model, weights_only=True)
     blob["state"]["head.weight"][0, 0, 0] += 0.5
     torch.save(blob, tmp_path / "t.pt")

@@ -175,6 +175,8 @@ def test_auto_frequency_ratio_stops_where_a_plate_is_consumed():
         ({"refit": 1}, "refit must be bool"),
         ({"patience": -1}, "patience must be >= 0"),
         ({"patience": 2.0}, "patience must be int"),
+        ({"seed": -1}, r"seed must be an integer in \[0, 2\*\*63 - 1\], got -1"),
+        ({"validation_seed": 2**63}, r"validation_seed must be an integer in \[0"),
         ({"speed_harmonics": -1}, r"speed_harmonics must be in \[0, 64\]"),
         ({"speed_harmonics": 10**9}, r"speed_harmonics must be in \[0, 64\]"),
         ({"speed_harmonics": 2.0}, "speed_harmonics must be int"),
