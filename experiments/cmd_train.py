@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from .common import add_common, emit, scenario
-from .outputs import check_output, output_dir, output_path, write_atomic
+from .outputs import check_output, check_replaceable, output_dir, output_path, write_atomic
 
 log = logging.getLogger("bridgelife")
 
@@ -41,7 +41,9 @@ def add_parser(sub) -> None:
         description="Fit the torch surrogate of the per-passage damage sum D_p = N_c S_re^m "
         "(and of N_c, S_re) on a run store, hold out whole design points, run a fresh "
         "validation DOE with many replicates, compare with a quadratic response surface "
-        "and a GP, print the per-lane metrics and save the model with them.",
+        "and a GP, print the per-lane metrics and save the model with them. An existing "
+        "--out is replaced only if it is a BridgeLife model file; any other file is refused "
+        "and left untouched.",
     )
     add_common(p)
     p.set_defaults(seed=None)
@@ -110,6 +112,38 @@ def _validation_path(args, cfg) -> Path | None:
     return vpath
 
 
+def _check_validation_store(vpath: Path | None, sc) -> None:
+    """An existing validation store must be a run store of the scenario's physics: checked
+    before training (it was checked only when the validation DOE started, after the fit)."""
+    from physics import InputError
+    from surrogate.store import RunStore
+    from surrogate.version import physics_model_version
+
+    if vpath is None or not vpath.exists():
+        return
+    version = physics_model_version(sc)
+    with RunStore(vpath, readonly=True) as st:
+        if st.model_version != version:
+            raise InputError(
+                f"validation store {str(vpath)!r} holds physics model version "
+                f"{st.model_version}, the scenario is version {version}; it was left untouched "
+                f"(remove it or give another --validation-store)"
+            )
+
+
+def _is_model_file(path: Path) -> bool:
+    """Whether ``path`` is a BridgeLife surrogate file (format key; checksum not needed)."""
+    import torch
+
+    from surrogate.persist import FORMAT
+
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception:  # noqa: BLE001 - anything unreadable is not ours
+        return False
+    return isinstance(blob, dict) and blob.get("format") == FORMAT
+
+
 def cmd_train(args) -> int:
     """Fit, validate, save; print the metrics table (or JSON)."""
     from physics import InputError
@@ -120,7 +154,9 @@ def cmd_train(args) -> int:
     load_torch()  # before the validation DOE's physics (see load_torch)
     sc = scenario(args)
     cfg = SurrogateConfig.from_scenario(sc, epochs=args.epochs, seed=args.seed)
+    check_replaceable(args.out, "--out", _is_model_file, "a BridgeLife model file")
     vpath = _validation_path(args, cfg)
+    _check_validation_store(vpath, sc)
     if args.plot is not None and vpath is None:
         raise InputError(
             "--plot draws the validation DOE: drop --no-validation or set [surrogate] "

@@ -185,7 +185,9 @@ def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
     TEMPORARY_FILES.add(tmp)  # removed too if Ctrl-C ends the process by force
     try:
         write(Path(tmp))
-        os.chmod(tmp, 0o666 & ~_umask())
+        # a file replaced keeps its permissions (a private file stays private)
+        mode = os.stat(path).st_mode & 0o7777 if path.is_file() else 0o666 & ~_umask()
+        os.chmod(tmp, mode)
         os.replace(tmp, path)
     except OSError as e:
         raise InputError(f"cannot write {str(path)!r}: {e.strerror or e}") from None
@@ -198,3 +200,20 @@ def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
 def write_text_atomic(path: Path, text: str) -> None:
     """``text`` (UTF-8) written through :func:`write_atomic`."""
     write_atomic(Path(path), lambda p: p.write_text(text, encoding="utf-8"))
+
+
+def check_replaceable(path: Path, option: str, is_ours: Callable[[Path], bool], what: str) -> None:
+    """Refuse, before any work, to replace an existing file that this command did not write.
+
+    ``is_ours(path)`` says whether the existing file is one of the command's own outputs
+    (which a rerun replaces); anything else is left byte for byte untouched.
+    """
+    from physics import InputError
+
+    path = Path(path)
+    if path.exists() and not (path.is_file() and is_ours(path)):
+        raise InputError(
+            f"{option} {str(path)!r} exists and is not {what}; it was left untouched "
+            f"(remove it or choose another path)"
+        )
+

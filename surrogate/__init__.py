@@ -2,6 +2,8 @@
 torch surrogate of the per-passage damage sum D_p (:class:`StressSurrogate`).
 """
 
+from physics.errors import ExtrapolationWarning
+
 from .augment import augment_design, design_criterion, optimal_allocation, points_near
 from .config import DoeConfig
 from .design import DesignSpace, Variable, replicate_seed
@@ -27,6 +29,7 @@ __all__ = [
     "DoeReport",
     "physics_model_version",
     "StressSurrogate",
+    "ExtrapolationWarning",
     "SurrogateConfig",
     "load_torch",
 ]

@@ -344,6 +344,11 @@ def _run(model, net, x, yd, yn, epochs: int, gen, xv=None, ydv=None, ynv=None, b
             loss.backward()
             opt.step()
         sched.step()
+        if not math.isfinite(float(loss.detach())):
+            raise InputError(
+                f"training diverged: the loss is {float(loss)} at epoch {ep}; lower "
+                f"learning_rate (now {model.learning_rate})"
+            )
         if bar is not None:
             bar.update(1)
         if zv is not None and (ep % every == 0 or ep == epochs):

@@ -223,6 +223,7 @@ from typing import Literal
 import numpy as np
 
 from physics.errors import InputError
+from physics.validation import check_memory
 
 from ._inputs import check_box, check_tensor, encode_inputs
 
@@ -253,6 +254,51 @@ def load_torch() -> None:
     the surrogate in one process (report, train, life) call this first.
     """
     import torch  # noqa: F401
+
+
+def _is_int(v) -> bool:
+    """An integer (Python or NumPy), not a bool, a float or a string."""
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+
+def _n_weights(hidden, n_in: int = 64, n_out: int = 16) -> int:
+    """Weights of an MLP with these hidden widths (an upper bound of its inputs/outputs)."""
+    w = [n_in, *map(int, hidden), n_out]
+    return sum((a + 1) * b for a, b in zip(w, w[1:], strict=False))
+
+
+def _check_finite(mom: dict) -> None:
+    """Refuse predictions that are not finite (inputs so far outside the training box that
+    the network's float32 overflows), rather than hand on inf or NaN."""
+    import torch
+
+    for k in ("log_damage_mean", "log_damage_std", "damage_mean", "n_cycles", "s_re_mpa"):
+        v = mom.get(k)
+        if v is None:
+            continue
+        ok = torch.isfinite(v.detach())
+        if not bool(ok.all()):
+            bad = torch.nonzero(~ok.reshape(-1))[:, 0]
+            raise InputError(
+                f"{bad.numel()} input row(s) (first: row {int(bad[0])}) give a non-finite {k}: "
+                f"they lie too far outside the training box for the surrogate"
+            )
+
+
+def _check_converged(net, x: np.ndarray, m: float, lr) -> None:
+    """Refuse a network whose predictions on its own training inputs are not finite (a
+    training run that diverged: the loss stayed finite but the outputs overflow)."""
+    import torch
+
+    from ._net import mixture_moments
+
+    with torch.no_grad():
+        mom = mixture_moments(net(torch.from_numpy(x)), m)
+    if not all(bool(torch.isfinite(v).all()) for v in mom.values()):
+        raise InputError(
+            f"training diverged: the fitted network's predictions on its own training runs "
+            f"are not finite; lower learning_rate (now {lr})"
+        )
 
 
 class StressSurrogate:
@@ -388,10 +434,17 @@ class StressSurrogate:
         if not self.hidden or any(int(h) < 1 for h in self.hidden):
             raise InputError(f"hidden must be a non-empty list of widths >= 1, got {self.hidden}")
         for k in ("n_components", "n_members", "epochs", "batch_size"):
-            if int(getattr(self, k)) < 1:
-                raise InputError(f"{k} must be >= 1, got {getattr(self, k)}")
-        if self.patience is not None and int(self.patience) < 1:
-            raise InputError(f"patience must be >= 1 or None, got {self.patience}")
+            v = getattr(self, k)
+            if not _is_int(v) or int(v) < 1:
+                raise InputError(f"{k} must be an integer >= 1, got {v!r}")
+        if not all(_is_int(h) for h in self.hidden):
+            raise InputError(f"hidden must be a list of integer widths, got {self.hidden}")
+        if self.patience is not None and (not _is_int(self.patience) or int(self.patience) < 1):
+            raise InputError(f"patience must be an integer >= 1 or None, got {self.patience!r}")
+        if not _is_int(self.random_state) or not 0 <= int(self.random_state) <= 2**63 - 1:
+            raise InputError(
+                f"random_state must be an integer in [0, 2**63 - 1], got {self.random_state!r}"
+            )
         if not 0.0 <= float(self.validation_fraction) < 1.0:
             raise InputError(
                 f"validation_fraction must be in [0, 1), got {self.validation_fraction}"
@@ -415,11 +468,19 @@ class StressSurrogate:
             raise InputError(
                 f"calibrate_spread must be True or False, got {self.calibrate_spread!r}"
             )
-        if not (self.learning_rate > 0 and self.weight_decay >= 0 and self.m > 0):
+        lr, wd, m = (float(self.learning_rate), float(self.weight_decay), float(self.m))
+        if not (0 < lr <= 1 and 0 <= wd < 1 and 0 < m < 100):  # NaN fails every test
             raise InputError(
-                f"need learning_rate > 0, weight_decay >= 0, m > 0; got {self.learning_rate}, "
-                f"{self.weight_decay}, {self.m}"
+                f"need 0 < learning_rate <= 1, 0 <= weight_decay < 1, 0 < m < 100; got "
+                f"{self.learning_rate}, {self.weight_decay}, {self.m}"
             )
+        check_memory(  # the network, its gradients and Adam's two moments, and activations
+            f"a network of hidden = {list(self.hidden)}",
+            (int(self.n_members) if self.form == "ensemble" else 1)
+            * 16
+            * (_n_weights(self.hidden) + int(self.batch_size) * sum(map(int, self.hidden))),
+            "use smaller hidden widths",
+        )
 
     def net_options(self, names: list[str]) -> dict:
         """Keyword arguments of :class:`surrogate._net.MixtureNet` for the speed and
@@ -475,6 +536,10 @@ class StressSurrogate:
         from ._train import prepare_training, train_net
 
         self._check_params()
+        if warm_start is not None and not isinstance(warm_start, StressSurrogate):
+            raise InputError(
+                f"warm_start must be a fitted StressSurrogate, got {type(warm_start).__name__}"
+            )
         t0 = time.perf_counter()
         data = prepare_training(self, df, warm_start)
         self.input_names_ = data.names
@@ -486,6 +551,7 @@ class StressSurrogate:
         self.n_train_runs_ = data.n_runs
         self.n_train_points_ = data.n_points
         res = train_net(self, data, warm_start, progress=progress)
+        _check_converged(res.net.eval(), data.x, self.m_, self.learning_rate)
         self.net_ = res.net.eval()
         self.history_ = res.history
         self.best_epoch_ = res.best_epoch
@@ -542,6 +608,17 @@ class StressSurrogate:
         """With speed harmonics the speed enters as 1/v: refuse speeds <= 0 (float32, as
         the network sees them), where the features are infinite or meaningless (the
         prediction was NaN at 0), rather than extrapolate."""
+        for k in ("speed_mps", "penetration_um", "bump_height_m"):  # meaningless below
+            if k in self.input_names_:
+                c = self.input_names_.index(k)
+                v = np.asarray(x[:, c].cpu().numpy() if hasattr(x, "cpu") else x[:, c])
+                bad = int(np.count_nonzero(v <= 0 if k == "speed_mps" else v < 0))
+                if bad:
+                    what = "> 0" if k == "speed_mps" else ">= 0"
+                    raise InputError(
+                        f"{bad} input row(s) have {k} outside its physical range (must be "
+                        f"{what}; e.g. {float(v[v <= 0 if k == 'speed_mps' else v < 0][0]):g})"
+                    )
         j = getattr(self.net_, "speed_col", None)
         if not getattr(self.net_, "harmonics", 0) or j is None:
             return
@@ -613,9 +690,12 @@ class StressSurrogate:
 
         x, is_t = self._to_tensor(X)
         if is_t:
-            return mixture_moments(self.net_(x), self.m_)
+            mom = mixture_moments(self.net_(x), self.m_)
+            _check_finite(mom)
+            return mom
         with torch.no_grad():
             mom = mixture_moments(self._params(x), self.m_)
+        _check_finite(mom)
         return pd.DataFrame({k: v.numpy().astype(np.float64) for k, v in mom.items()})
 
     def predict(self, X):
@@ -625,16 +705,19 @@ class StressSurrogate:
 
         x, is_t = self._to_tensor(X)
         if is_t and torch.is_grad_enabled():
-            return self.net_.mean_damage(x)
+            out = self.net_.mean_damage(x)
+            _check_finite({"damage_mean": out})
+            return out
         out = self.net_.mean_damage_batched(x)
+        _check_finite({"damage_mean": out})
         return out.clone() if is_t else out.numpy().astype(np.float64)
 
     def sample(self, X, rng: np.random.Generator, n: int = 1) -> np.ndarray:
         """``n`` draws of D_p (MPa^m) at each input: ndarray of shape (n_rows, n)."""
         if not isinstance(rng, np.random.Generator):
             raise InputError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-        if int(n) < 1:
-            raise InputError(f"n must be >= 1, got {n}")
+        if not _is_int(n) or int(n) < 1:
+            raise InputError(f"n must be an integer >= 1, got {n!r}")
         p = {
             k: v.detach().numpy().astype(np.float64)
             for k, v in self._params(self._to_tensor(X)[0].detach()).items()
@@ -681,7 +764,12 @@ class StressSurrogate:
         from ._net import mixture_log_prob
         from ._train import log_targets
 
-        if hasattr(df, "columns") and "status" in df:
+        if not hasattr(df, "columns"):
+            raise InputError(
+                f"score needs a DataFrame of runs (inputs and n_cycles, s_re_mpa), got "
+                f"{type(df).__name__}"
+            )
+        if "status" in df:
             df = df[df["status"] == "ok"]
         x, _ = self._to_tensor(df, strict=False)
         yd, _ = log_targets(df, self.m_)

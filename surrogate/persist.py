@@ -151,7 +151,13 @@ def _read(path):
             f"model file {str(path)!r} was modified after it was saved (checksum mismatch); "
             f"retrain it with 'bridgelife train'"
         )
-    return blob, json.loads(blob["meta"])
+    try:
+        meta = json.loads(blob["meta"])
+    except (TypeError, ValueError) as e:
+        raise InputError(f"model file {str(path)!r}: its metadata is not JSON ({e})") from None
+    if not isinstance(meta, dict):
+        raise InputError(f"model file {str(path)!r}: its metadata is not a JSON object")
+    return blob, meta
 
 
 def _expect_version(meta, path, scenario, store) -> None:
@@ -202,9 +208,24 @@ def load_model(cls, path, *, scenario=None, store=None):
         has weights that do not fit its metadata, or belongs to another physics model
         version or m than ``scenario`` / ``store``.
     """
+    blob, meta = _read(path)
+    try:  # a file that passes its checksum can still hold metadata of another shape
+        model = _build(cls, path, blob, meta, scenario, store)
+    except InputError:
+        raise
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as e:
+        raise InputError(
+            f"model file {str(path)!r} has malformed metadata ({type(e).__name__}: {e})"
+        ) from None
+    return model
+
+
+def _build(cls, path, blob, meta, scenario, store):
+    """:func:`load_model` from a checked file's blob and metadata."""
+    import torch
+
     from ._net import MixtureNet
 
-    blob, meta = _read(path)
     _expect_version(meta, path, scenario, store)
     p = dict(meta["params"])
     p["hidden"] = tuple(p["hidden"])
@@ -245,4 +266,13 @@ def load_model(cls, path, *, scenario=None, store=None):
     model.fit_time_s_ = meta["fit_time_s"]
     model.metrics_ = meta["metrics"]
     model.history_ = []
+    model._check_params()
+    bounds = [v for k, v in model.bounds_.items() if k not in model.levels_]
+    if set(model.input_names_) != set(model.bounds_) or not all(
+        np.isfinite(v).all() and v[0] <= v[1] for v in map(np.asarray, bounds)
+    ):
+        raise InputError(f"model file {str(path)!r}: its training box is malformed")
+    for k, v in net.state_dict().items():
+        if v.is_floating_point() and not bool(torch.isfinite(v).all()):
+            raise InputError(f"model file {str(path)!r}: its weights or scalers ({k}) are not finite")
     return model

@@ -125,6 +125,15 @@ class SurrogateConfig:
                 f"need validation_points >= 0 and validation_replicates >= 2, got "
                 f"{self.validation_points}, {self.validation_replicates}"
             )
+        from .model import _n_weights
+
+        check_memory(  # as StressSurrogate.fit checks it, but before the report's DOE
+            f"[surrogate] a network of hidden = {list(self.hidden)}",
+            (int(self.n_members) if self.form == "ensemble" else 1)
+            * 16
+            * (_n_weights(self.hidden) + int(self.batch_size) * sum(map(int, self.hidden))),
+            "use smaller hidden widths",
+        )
         runs = int(self.validation_points) * int(self.validation_replicates)
         check_memory(  # before training, as [doe] is checked before its DOE
             f"[surrogate] a validation DOE of validation_points={self.validation_points} x "
@@ -154,10 +163,10 @@ class SurrogateConfig:
             raise ConfigError(
                 f"validation_fraction must be in [0, 1), got {self.validation_fraction}"
             )
-        if not (self.learning_rate > 0 and self.weight_decay >= 0):
+        if not (0 < self.learning_rate <= 1 and 0 <= self.weight_decay < 1):  # NaN fails too
             raise ConfigError(
-                f"need learning_rate > 0 and weight_decay >= 0, got {self.learning_rate}, "
-                f"{self.weight_decay}"
+                f"need 0 < learning_rate <= 1 and 0 <= weight_decay < 1, got "
+                f"{self.learning_rate}, {self.weight_decay}"
             )
 
     def estimator_params(self, m: float) -> dict:

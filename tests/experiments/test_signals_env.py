@@ -182,9 +182,9 @@ def test_outputs_get_the_umask_permissions_new_and_replaced(tmp_path, umask):
         p = tmp_path / "a.csv"
         write_atomic(p, lambda t: t.write_text("x\n"))
         assert p.stat().st_mode & 0o777 == 0o666 & ~umask
-        p.chmod(0o600)  # replaced: the new file's mode, as for a file the user creates
-        write_atomic(p, lambda t: t.write_text("y\n"))
-        assert p.stat().st_mode & 0o777 == 0o666 & ~umask and p.read_text() == "y\n"
+        p.chmod(0o600)  # replaced: it keeps its mode, as `>` and cp do (a private file stays
+        write_atomic(p, lambda t: t.write_text("y\n"))  # private; it was widened to the umask's)
+        assert p.stat().st_mode & 0o777 == 0o600 and p.read_text() == "y\n"
     finally:
         os.umask(old)
 

@@ -351,7 +351,8 @@ def test_speed_harmonics_roundtrip_and_checks(harmonic_model, model, runs, tmp_p
 def test_speed_harmonics_refuse_speeds_at_or_below_zero(harmonic_model, model, runs):
     """The speed enters as 1/v: at v = 0 every output was NaN (written as empty cells by
     bridgelife predict, exit 0), at v < 0 a number from meaningless features; each entry
-    point refuses such rows, the plain-speed model still extrapolates there."""
+    point refuses such rows; so does the plain-speed model now (a speed <= 0 is no crossing),
+    which still extrapolates at small positive speeds."""
     X = runs[harmonic_model.input_names_].head(4).copy()
     t = torch.tensor(
         np.column_stack(
@@ -371,11 +372,13 @@ def test_speed_harmonics_refuse_speeds_at_or_below_zero(harmonic_model, model, r
             lambda v=v: harmonic_model.predict(_tensor_at(t, v).requires_grad_(True)),
         ]
         for call in calls:
-            with pytest.raises(InputError, match="speed_mps <= 0"):
+            with pytest.raises(InputError, match="speed_mps (<= 0|outside its physical range)"):
                 call()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExtrapolationWarning)
-        assert np.isfinite(model.predict(X.assign(speed_mps=0.0))).all()
+        with pytest.raises(InputError, match="speed_mps outside its physical range"):
+            model.predict(X.assign(speed_mps=0.0))
+        assert np.isfinite(model.predict(X.assign(speed_mps=1e-3))).all()
         assert np.isfinite(harmonic_model.predict(X.assign(speed_mps=1e-3))).all()
 
 
