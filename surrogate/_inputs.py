@@ -42,6 +42,8 @@ def _level_index(name: str, values, levels: tuple, out: np.ndarray) -> None:
         np.take(idx, codes, out=out)
         return
     if numeric_levels:
+        if isinstance(dtype, np.dtype) and dtype.kind == "b":  # True is not lane 1
+            raise InputError(f"input {name!r} must hold levels {list(levels)}, got booleans")
         try:
             keys = np.asarray(values, dtype=np.float64)
         except (TypeError, ValueError):
@@ -107,7 +109,9 @@ def encode_inputs(X, names: list[str], levels: dict[str, tuple], *, strict: bool
     cols, get = _columns(X)
     missing = [k for k in names if k not in cols]
     if missing:
-        raise InputError(f"inputs lack column(s) {missing}; expected {names}")
+        raise InputError(
+            f"inputs lack column(s) {missing}; expected {names}, got {[str(c) for c in cols]}"
+        )
     extra = [k for k in cols if k not in names]
     if strict and extra:
         raise InputError(f"unexpected input column(s) {extra}; expected exactly {names}")

@@ -65,6 +65,15 @@ class _nothing:
         return False
 
 
+def test_a_boolean_lane_and_a_misread_header_are_named(model):
+    X = _pts()[model.input_names_]
+    with pytest.raises(InputError, match=r"input 'lane' must hold levels \[0, 1\], got booleans"):
+        model.predict(X.assign(lane=True))  # was read as lane 1
+    semi = pd.DataFrame({";".join(model.input_names_): ["20;-11;100;hs20;0"]})
+    with pytest.raises(InputError, match=r"got \['speed_mps;log_phi_n0;"):  # what was read
+        model.predict(semi)
+
+
 def test_api_parameters_are_checked_by_name(model, runs):
     for kw, match in [
         ({"random_state": -1}, r"random_state must be an integer in \[0, 2\*\*63 - 1\], got -1"),
