@@ -119,8 +119,8 @@ def _check_validation_store(vpath: Path | None, sc) -> None:
     from surrogate.store import RunStore
     from surrogate.version import physics_model_version
 
-    if vpath is None or not vpath.exists():
-        return
+    if vpath is None or not vpath.exists() or (vpath.is_file() and vpath.stat().st_size == 0):
+        return  # absent, or an empty file (which the validation DOE makes a store)
     version = physics_model_version(sc)
     with RunStore(vpath, readonly=True) as st:
         if st.model_version != version:
@@ -141,7 +141,8 @@ def _is_model_file(path: Path) -> bool:
         blob = torch.load(path, map_location="cpu", weights_only=True)
     except Exception:  # noqa: BLE001 - anything unreadable is not ours
         return False
-    return isinstance(blob, dict) and blob.get("format") == FORMAT
+    fam = FORMAT.rsplit("/", 1)[0] + "/"  # any version of the format: an older model of ours
+    return isinstance(blob, dict) and str(blob.get("format", "")).startswith(fam)
 
 
 def cmd_train(args) -> int:

@@ -186,7 +186,7 @@ def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
     try:
         write(Path(tmp))
         # a file replaced keeps its permissions (a private file stays private)
-        mode = os.stat(path).st_mode & 0o7777 if path.is_file() else 0o666 & ~_umask()
+        mode = os.stat(path).st_mode & 0o777 if path.is_file() else 0o666 & ~_umask()
         os.chmod(tmp, mode)
         os.replace(tmp, path)
     except OSError as e:

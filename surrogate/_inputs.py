@@ -22,6 +22,17 @@ __all__ = ["encode_inputs", "check_tensor", "check_box"]
 _COMPARE_LEVELS = 8
 
 
+def _has_bools(values, dtype) -> bool:
+    """Booleans in a column: a NumPy or pandas (nullable) bool dtype, or bool objects."""
+    import pandas as pd
+
+    if dtype is not None and pd.api.types.is_bool_dtype(dtype):
+        return True
+    if dtype is None or (isinstance(dtype, np.dtype) and dtype.kind == "O"):
+        return any(isinstance(v, (bool, np.bool_)) for v in np.asarray(values, dtype=object).ravel())
+    return False
+
+
 def _level_index(name: str, values, levels: tuple, out: np.ndarray) -> None:
     """Write the level index of each value into ``out`` (float32); numbers compare by
     value (lane 1 == 1.0), strings as strings. ``values``: a pandas Series or an array."""
@@ -42,7 +53,7 @@ def _level_index(name: str, values, levels: tuple, out: np.ndarray) -> None:
         np.take(idx, codes, out=out)
         return
     if numeric_levels:
-        if isinstance(dtype, np.dtype) and dtype.kind == "b":  # True is not lane 1
+        if _has_bools(values, dtype):  # True is not lane 1
             raise InputError(f"input {name!r} must hold levels {list(levels)}, got booleans")
         try:
             keys = np.asarray(values, dtype=np.float64)

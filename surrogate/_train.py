@@ -345,10 +345,11 @@ def _run(model, net, x, yd, yn, epochs: int, gen, xv=None, ydv=None, ynv=None, b
             opt.step()
         sched.step()
         if not math.isfinite(float(loss.detach())):
-            raise InputError(
-                f"training diverged: the loss is {float(loss)} at epoch {ep}; lower "
-                f"learning_rate (now {model.learning_rate})"
-            )
+            # diverged: stop here. With held-out selection the best state so far is kept (a
+            # late NaN is harmless); otherwise the fit refuses the non-finite network
+            # (model._check_converged)
+            log.warning("training stopped at epoch %d: the loss is %s", ep, float(loss.detach()))
+            break
         if bar is not None:
             bar.update(1)
         if zv is not None and (ep % every == 0 or ep == epochs):

@@ -267,20 +267,21 @@ def _n_weights(hidden, n_in: int = 64, n_out: int = 16) -> int:
     return sum((a + 1) * b for a, b in zip(w, w[1:], strict=False))
 
 
-def _check_finite(mom: dict) -> None:
+def _check_finite(mom: dict, *, all_keys: bool = False) -> None:
     """Refuse predictions that are not finite (inputs so far outside the training box that
     the network's float32 overflows), rather than hand on inf or NaN."""
-    import torch
-
-    for k in ("log_damage_mean", "log_damage_std", "damage_mean", "n_cycles", "s_re_mpa"):
+    keys = mom if all_keys else ("log_damage_mean", "log_damage_std", "damage_mean",
+                                  "n_cycles", "s_re_mpa")  # fmt: skip
+    for k in keys:
         v = mom.get(k)
         if v is None:
             continue
-        ok = torch.isfinite(v.detach())
-        if not bool(ok.all()):
-            bad = torch.nonzero(~ok.reshape(-1))[:, 0]
+        t = v.detach()
+        a = t.numpy() if t.device.type == "cpu" else t.cpu().numpy()  # NumPy: no thread pool
+        if not np.isfinite(a).all():
+            bad = np.flatnonzero(~np.isfinite(a.reshape(-1)))
             raise InputError(
-                f"{bad.numel()} input row(s) (first: row {int(bad[0])}) give a non-finite {k}: "
+                f"{bad.size} input row(s) (first: row {int(bad[0])}) give a non-finite {k}: "
                 f"they lie too far outside the training box for the surrogate"
             )
 
@@ -425,7 +426,7 @@ class StressSurrogate:
         for k, v in params.items():
             if k not in known:
                 raise InputError(f"unknown parameter {k!r} of StressSurrogate")
-            setattr(self, k, v)
+            setattr(self, k, tuple(v) if k in ("hidden", "frequency_ratio", "plate_thickness") else v)
         return self
 
     def _check_params(self) -> None:
@@ -611,7 +612,9 @@ class StressSurrogate:
         for k in ("speed_mps", "penetration_um", "bump_height_m"):  # meaningless below
             if k in self.input_names_:
                 c = self.input_names_.index(k)
-                v = np.asarray(x[:, c].cpu().numpy() if hasattr(x, "cpu") else x[:, c])
+                v = np.asarray(  # float32, as the network sees it
+                    x[:, c].cpu().numpy() if hasattr(x, "cpu") else x[:, c], np.float32
+                )
                 bad = int(np.count_nonzero(v <= 0 if k == "speed_mps" else v < 0))
                 if bad:
                     what = "> 0" if k == "speed_mps" else ">= 0"
@@ -656,10 +659,28 @@ class StressSurrogate:
         import torch
 
         if x.requires_grad or x.shape[0] <= _BATCH_EVAL:
-            return self.net_(x)
+            out = self.net_(x)
+        else:
+            with torch.no_grad():
+                parts = [
+                    self.net_(x[i : i + _BATCH_EVAL]) for i in range(0, x.shape[0], _BATCH_EVAL)
+                ]
+            out = {k: torch.cat([p[k] for p in parts]) for k in parts[0]}
+        # sample, predict_cdf and score see the same refusal as predict: no inf/NaN handed on
+        _check_finite({k: v for k, v in out.items() if torch.is_floating_point(v)}, all_keys=True)
+        return out
+
+    def _checked_params(self, x):
+        """:meth:`_params`, refused where the predicted moments are not finite (as
+        :meth:`predict` refuses those rows): sample, predict_cdf and score agree with it."""
+        import torch
+
+        from ._net import mixture_moments
+
+        p = self._params(x)
         with torch.no_grad():
-            parts = [self.net_(x[i : i + _BATCH_EVAL]) for i in range(0, x.shape[0], _BATCH_EVAL)]
-        return {k: torch.cat([p[k] for p in parts]) for k in parts[0]}
+            _check_finite(mixture_moments(p, self.m_))
+        return p
 
     def predict_distribution(self, X):
         """Distribution of D_p (and N_c, S_re) over the road's random phase at each input.
@@ -720,7 +741,7 @@ class StressSurrogate:
             raise InputError(f"n must be an integer >= 1, got {n!r}")
         p = {
             k: v.detach().numpy().astype(np.float64)
-            for k, v in self._params(self._to_tensor(X)[0].detach()).items()
+            for k, v in self._checked_params(self._to_tensor(X)[0].detach()).items()
         }
         rows = p["mu_d"].shape[0]
         w = np.exp(p["logw"].reshape(rows, -1))
@@ -753,7 +774,7 @@ class StressSurrogate:
         if y.shape != (x.shape[0],):
             raise InputError(f"log_damage must have shape ({x.shape[0]},), got {y.shape}")
         with torch.no_grad():
-            cdf = mixture_cdf(self._params(x), torch.from_numpy(y).float())
+            cdf = mixture_cdf(self._checked_params(x), torch.from_numpy(y).float())
         return cdf.double().numpy()
 
     def score(self, df) -> float:
@@ -774,7 +795,7 @@ class StressSurrogate:
         x, _ = self._to_tensor(df, strict=False)
         yd, _ = log_targets(df, self.m_)
         with torch.no_grad():
-            lp = mixture_log_prob(self._params(x), torch.from_numpy(yd))
+            lp = mixture_log_prob(self._checked_params(x), torch.from_numpy(yd))
         return float(lp.double().mean())
 
     # -- persistence -----------------------------------------------------------------------

@@ -213,9 +213,10 @@ def load_model(cls, path, *, scenario=None, store=None):
         model = _build(cls, path, blob, meta, scenario, store)
     except InputError:
         raise
-    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as e:
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError, RuntimeError) as e:
+        msg = " ".join(str(e).split())  # one line
         raise InputError(
-            f"model file {str(path)!r} has malformed metadata ({type(e).__name__}: {e})"
+            f"model file {str(path)!r} has malformed metadata ({type(e).__name__}: {msg})"
         ) from None
     return model
 
@@ -233,6 +234,13 @@ def _build(cls, path, blob, meta, scenario, store):
     # files written before the plate-thickness feature have no key: the feature is off
     p["plate_thickness"] = tuple(p.get("plate_thickness", ()))
     model = cls(**p)
+    try:  # before the network is built from them (a zero width, a huge one)
+        model._check_params()
+    except InputError as e:
+        raise InputError(f"model file {str(path)!r}: {e}") from None
+    m = meta["m"]
+    if not (isinstance(m, (int, float)) and 0 < m < 100) or float(m) != float(model.m):
+        raise InputError(f"model file {str(path)!r}: its S-N slope m = {m!r} is not valid")
     mm, k = model.mixture_shape()
     try:
         opts = model.net_options(list(meta["input_names"]))
@@ -244,8 +252,9 @@ def _build(cls, path, blob, meta, scenario, store):
     try:
         net.load_state_dict(blob["state"])
     except RuntimeError as e:
+        msg = " ".join(str(e).split())[:300]  # one line
         raise InputError(
-            f"model file {str(path)!r}: weights do not fit its metadata ({e})"
+            f"model file {str(path)!r}: weights do not fit its metadata ({msg})"
         ) from None
     model.net_ = net.eval()
     model.input_names_ = list(meta["input_names"])
@@ -266,7 +275,6 @@ def _build(cls, path, blob, meta, scenario, store):
     model.fit_time_s_ = meta["fit_time_s"]
     model.metrics_ = meta["metrics"]
     model.history_ = []
-    model._check_params()
     bounds = [v for k, v in model.bounds_.items() if k not in model.levels_]
     if set(model.input_names_) != set(model.bounds_) or not all(
         np.isfinite(v).all() and v[0] <= v[1] for v in map(np.asarray, bounds)

@@ -5,6 +5,7 @@ that the command did not write stays byte for byte untouched."""
 import json
 import os
 import stat
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -72,6 +73,34 @@ def test_a_boolean_lane_and_a_misread_header_are_named(model):
     semi = pd.DataFrame({";".join(model.input_names_): ["20;-11;100;hs20;0"]})
     with pytest.raises(InputError, match=r"got \['speed_mps;log_phi_n0;"):  # what was read
         model.predict(semi)
+    for lane in (pd.array([True], dtype="boolean"), pd.Series([True], dtype=object)):
+        with pytest.raises(InputError, match="got booleans"):
+            model.predict(X.assign(lane=lane))
+
+
+def test_the_range_checks_see_float32_as_the_network_does(model):
+    row = [20.0, -11.0, 100.0, 0.0, 0.0]
+    j = model.input_names_.index("speed_mps")
+    for v in (1e-46, -1e-50):  # 0 and -0 in float32; positive / negative in float64
+        t = torch.tensor([row], dtype=torch.float64)
+        t[0, j] = v
+        with pytest.raises(InputError, match="speed_mps outside its physical range"):
+            model.predict(t)
+        with pytest.raises(InputError, match="speed_mps outside its physical range"):
+            model.predict(_pts(speed_mps=v)[model.input_names_])
+
+
+def test_every_entry_point_refuses_an_overflowing_row(model, runs):
+    X = _pts(log_phi_n0=1e4)[model.input_names_]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExtrapolationWarning)
+        for call in (lambda: model.sample(X, np.random.default_rng(0), 3),
+                     lambda: model.predict_cdf(X, np.zeros(1)),
+                     lambda: model.score(runs.head(1).assign(log_phi_n0=1e4)),
+                     lambda: model.predict_distribution(
+                         torch.tensor([[20.0, 1e4, 100.0, 0.0, 0.0]]))):  # fmt: skip
+            with pytest.raises(InputError, match="non-finite"):
+                call()
 
 
 def test_api_parameters_are_checked_by_name(model, runs):
@@ -120,12 +149,16 @@ def _resign(src: Path, dst: Path, edit) -> None:
         (lambda m: m["params"].update(bogus=1), "malformed metadata .*TypeError"),
         (lambda m: m["bounds"]["speed_mps"].__setitem__(0, float("nan")) or m, "training box"),
         (lambda m: m["params"].update(epochs=2.5), "epochs must be an integer"),
+        # checked before the network is built (a zero width divided by zero, -1 a torch error)
+        (lambda m: m["params"].update(hidden=[0]), r"bad.pt': hidden must be a non-empty list"),
+        (lambda m: m["params"].update(hidden=[-1]), "hidden must be a non-empty list"),
+        (lambda m: m.update(m=float("nan")) or m, "S-N slope m = nan is not valid"),
     ],
 )
 def test_resigned_malformed_metadata_is_refused_in_one_line(model, tmp_path, edit, match):
     p = tmp_path / "m.pt"
     model.save(p)
-    if "nan" in match or "box" in match:
+    if "nan" in match or "box" in match or "slope" in match:
         _resign(p, tmp_path / "bad.pt", lambda m: (edit(m), json.dumps(m))[1])
     else:
         _resign(p, tmp_path / "bad.pt", edit)
@@ -214,8 +247,19 @@ def test_train_refuses_foreign_files_before_training(cli, tmp_path, capsys):
     cfg2 = tmp_path / "val.toml"
     cfg2.write_text(cfg.read_text().replace("validation_points = 0", "validation_points = 4"))
     argv2 = ["train", "--config", str(cfg2), "--store", str(store), "--no-progress"]
-    assert main([*argv2, "--out", str(tmp_path / "n.pt"), "--validation-store", str(v)]) == 2
+
+    def no_fit(*a, **k):
+        raise AssertionError("fit ran before the validation store was checked")
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(StressSurrogate, "fit", no_fit)
+        assert main([*argv2, "--out", str(tmp_path / "n.pt"), "--validation-store", str(v)]) == 2
     _one_line_error(capsys, "is not a BridgeLife run store")
     assert v.read_text() == "x\n" and not (tmp_path / "n.pt").exists()
+    # an empty file is not foreign: the validation DOE makes it a store (as before)
+    empty = tmp_path / "e.sqlite"
+    empty.touch()
+    assert main([*argv2, "--out", str(tmp_path / "e.pt"), "--validation-store", str(empty)]) == 0
+    assert empty.stat().st_size > 0
     # its own model file is replaced by a rerun
     assert main([*argv, str(model)]) == 0
