@@ -480,7 +480,7 @@ class StressSurrogate:
             (int(self.n_members) if self.form == "ensemble" else 1)
             * 16
             * (_n_weights(self.hidden) + int(self.batch_size) * sum(map(int, self.hidden))),
-            "use smaller hidden widths",
+            "use smaller hidden widths or batch_size",
         )
 
     def net_options(self, names: list[str]) -> dict:

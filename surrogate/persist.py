@@ -104,6 +104,9 @@ def save_model(model, path) -> None:
         metrics are stored as null).
     OSError
         The file cannot be written (the temporary file is removed).
+    InputError
+        The file would not load (its parameters no longer fit the network, e.g. after
+        ``set_params`` on a fitted model); nothing is written.
     """
     import torch
 
@@ -122,6 +125,13 @@ def save_model(model, path) -> None:
     tmp = temporary_beside(path)
     try:
         torch.save(blob, tmp)
+        try:  # what is saved must load (set_params after fit can break the match)
+            load_model(type(model), tmp)
+        except InputError as e:
+            raise InputError(
+                f"cannot save {str(path)!r}: the model's parameters no longer fit its fitted "
+                f"network (set_params after fit? refit it): {e}"
+            ) from None
         os.replace(tmp, path)
     finally:
         if tmp.exists():

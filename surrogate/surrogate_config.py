@@ -132,7 +132,7 @@ class SurrogateConfig:
             (int(self.n_members) if self.form == "ensemble" else 1)
             * 16
             * (_n_weights(self.hidden) + int(self.batch_size) * sum(map(int, self.hidden))),
-            "use smaller hidden widths",
+            "use smaller hidden widths or batch_size",
         )
         runs = int(self.validation_points) * int(self.validation_replicates)
         check_memory(  # before training, as [doe] is checked before its DOE

@@ -263,3 +263,13 @@ def test_train_refuses_foreign_files_before_training(cli, tmp_path, capsys):
     assert empty.stat().st_size > 0
     # its own model file is replaced by a rerun
     assert main([*argv, str(model)]) == 0
+
+
+def test_a_model_whose_parameters_no_longer_fit_its_network_is_not_saved(model, tmp_path):
+    import copy
+
+    m = copy.deepcopy(model)  # the session's model stays as it is
+    m.set_params(hidden=(4, 4))
+    with pytest.raises(InputError, match="no longer fit its fitted network"):
+        m.save(tmp_path / "m.pt")  # it would be written and then refuse to load
+    assert not list(tmp_path.iterdir())
