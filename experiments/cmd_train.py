@@ -85,13 +85,9 @@ def _training_runs(args, sc):
 
     if not args.store.exists():
         raise InputError(f"run store {str(args.store)!r} does not exist")
-    version = physics_model_version(sc)
     with RunStore(args.store, readonly=True) as st:
-        if st.model_version != version:
-            raise InputError(
-                f"run store {str(args.store)!r} holds physics model version {st.model_version}, "
-                f"the scenario is version {version}: use the --config the store was made with"
-            )
+        _require_version(st, "run store", physics_model_version(sc),
+                         ": use the --config the store was made with")  # fmt: skip
         df = st.to_frame()
     if df.empty:
         raise InputError(f"run store {str(args.store)!r} has no successful runs")
@@ -115,34 +111,26 @@ def _validation_path(args, cfg) -> Path | None:
 def _check_validation_store(vpath: Path | None, sc) -> None:
     """An existing validation store must be a run store of the scenario's physics: checked
     before training (it was checked only when the validation DOE started, after the fit)."""
-    from physics import InputError
     from surrogate.store import RunStore
     from surrogate.version import physics_model_version
 
     if vpath is None or not vpath.exists() or (vpath.is_file() and vpath.stat().st_size == 0):
         return  # absent, or an empty file (which the validation DOE makes a store)
-    version = physics_model_version(sc)
     with RunStore(vpath, readonly=True) as st:
-        if st.model_version != version:
-            raise InputError(
-                f"validation store {str(vpath)!r} holds physics model version "
-                f"{st.model_version}, the scenario is version {version}; it was left untouched "
-                f"(remove it or give another --validation-store)"
-            )
+        _require_version(st, "validation store", physics_model_version(sc),
+                         "; it was left untouched (remove it or give another "
+                         "--validation-store)")  # fmt: skip
 
 
-def _is_model_file(path: Path) -> bool:
-    """Whether ``path`` is a BridgeLife surrogate file (format key; checksum not needed)."""
-    import torch
+def _require_version(st, what: str, version: str, hint: str) -> None:
+    """Refuse an open run store whose physics model version is not the scenario's."""
+    from physics import InputError
 
-    from surrogate.persist import FORMAT
-
-    try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception:  # noqa: BLE001 - anything unreadable is not ours
-        return False
-    fam = FORMAT.rsplit("/", 1)[0] + "/"  # any version of the format: an older model of ours
-    return isinstance(blob, dict) and str(blob.get("format", "")).startswith(fam)
+    if st.model_version != version:
+        raise InputError(
+            f"{what} {str(st.path)!r} holds physics model version {st.model_version}, "
+            f"the scenario is version {version}{hint}"
+        )
 
 
 def cmd_train(args) -> int:
@@ -155,7 +143,9 @@ def cmd_train(args) -> int:
     load_torch()  # before the validation DOE's physics (see load_torch)
     sc = scenario(args)
     cfg = SurrogateConfig.from_scenario(sc, epochs=args.epochs, seed=args.seed)
-    check_replaceable(args.out, "--out", _is_model_file, "a BridgeLife model file")
+    from surrogate.persist import is_model_file
+
+    check_replaceable(args.out, "--out", is_model_file, "a BridgeLife model file")
     vpath = _validation_path(args, cfg)
     _check_validation_store(vpath, sc)
     if args.plot is not None and vpath is None:

@@ -261,18 +261,24 @@ def _is_int(v) -> bool:
     return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
 
 
-def _n_weights(hidden, n_in: int = 64, n_out: int = 16) -> int:
-    """Weights of an MLP with these hidden widths (an upper bound of its inputs/outputs)."""
-    w = [n_in, *map(int, hidden), n_out]
-    return sum((a + 1) * b for a, b in zip(w, w[1:], strict=False))
+def check_network_memory(what: str, form: str, n_members, hidden, batch_size) -> None:
+    """Refuse a network that cannot be trained in the memory available: its weights (with
+    their gradients and Adam's two moments) and a batch's activations, 4 bytes each; at most
+    64 inputs and 16 outputs (an upper bound)."""
+    w = [64, *map(int, hidden), 16]
+    n_weights = sum((a + 1) * b for a, b in zip(w, w[1:], strict=False))
+    copies = int(n_members) if form == "ensemble" else 1
+    check_memory(
+        f"{what} a network of hidden = {list(hidden)}".strip(),
+        copies * 16 * (n_weights + int(batch_size) * sum(map(int, hidden))),
+        "use smaller hidden widths or batch_size",
+    )
 
 
-def _check_finite(mom: dict, *, all_keys: bool = False) -> None:
+def _check_finite(mom: dict) -> None:
     """Refuse predictions that are not finite (inputs so far outside the training box that
     the network's float32 overflows), rather than hand on inf or NaN."""
-    keys = mom if all_keys else ("log_damage_mean", "log_damage_std", "damage_mean",
-                                  "n_cycles", "s_re_mpa")  # fmt: skip
-    for k in keys:
+    for k in ("log_damage_mean", "log_damage_std", "damage_mean", "n_cycles", "s_re_mpa"):
         v = mom.get(k)
         if v is None:
             continue
@@ -475,13 +481,7 @@ class StressSurrogate:
                 f"need 0 < learning_rate <= 1, 0 <= weight_decay < 1, 0 < m < 100; got "
                 f"{self.learning_rate}, {self.weight_decay}, {self.m}"
             )
-        check_memory(  # the network, its gradients and Adam's two moments, and activations
-            f"a network of hidden = {list(self.hidden)}",
-            (int(self.n_members) if self.form == "ensemble" else 1)
-            * 16
-            * (_n_weights(self.hidden) + int(self.batch_size) * sum(map(int, self.hidden))),
-            "use smaller hidden widths or batch_size",
-        )
+        check_network_memory("", self.form, self.n_members, self.hidden, self.batch_size)
 
     def net_options(self, names: list[str]) -> dict:
         """Keyword arguments of :class:`surrogate._net.MixtureNet` for the speed and
@@ -606,21 +606,22 @@ class StressSurrogate:
         return torch.from_numpy(x), False
 
     def _check_speeds(self, x) -> None:
-        """With speed harmonics the speed enters as 1/v: refuse speeds <= 0 (float32, as
-        the network sees them), where the features are infinite or meaningless (the
-        prediction was NaN at 0), rather than extrapolate."""
+        """Refuse inputs outside their physical range (float32, as the network sees them):
+        speeds <= 0, negative penetration or bump height, rather than extrapolate there.
+        With speed harmonics the speed enters as 1/v: also speeds so small that 1/v
+        overflows (the prediction was NaN at 0)."""
         for k in ("speed_mps", "penetration_um", "bump_height_m"):  # meaningless below
             if k in self.input_names_:
                 c = self.input_names_.index(k)
                 v = np.asarray(  # float32, as the network sees it
                     x[:, c].cpu().numpy() if hasattr(x, "cpu") else x[:, c], np.float32
                 )
-                bad = int(np.count_nonzero(v <= 0 if k == "speed_mps" else v < 0))
-                if bad:
+                out = v <= 0 if k == "speed_mps" else v < 0
+                if out.any():
                     what = "> 0" if k == "speed_mps" else ">= 0"
                     raise InputError(
-                        f"{bad} input row(s) have {k} outside its physical range (must be "
-                        f"{what}; e.g. {float(v[v <= 0 if k == 'speed_mps' else v < 0][0]):g})"
+                        f"{int(out.sum())} input row(s) have {k} outside its physical range "
+                        f"(must be {what}; e.g. {float(v[out][0]):g})"
                     )
         j = getattr(self.net_, "speed_col", None)
         if not getattr(self.net_, "harmonics", 0) or j is None:
@@ -666,8 +667,6 @@ class StressSurrogate:
                     self.net_(x[i : i + _BATCH_EVAL]) for i in range(0, x.shape[0], _BATCH_EVAL)
                 ]
             out = {k: torch.cat([p[k] for p in parts]) for k in parts[0]}
-        # sample, predict_cdf and score see the same refusal as predict: no inf/NaN handed on
-        _check_finite({k: v for k, v in out.items() if torch.is_floating_point(v)}, all_keys=True)
         return out
 
     def _checked_params(self, x):

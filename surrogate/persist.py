@@ -138,6 +138,19 @@ def save_model(model, path) -> None:
             tmp.unlink()
 
 
+def is_model_file(path) -> bool:
+    """Whether ``path`` holds a BridgeLife surrogate file of any version of the format (its
+    format key; the checksum is not needed): what ``bridgelife train --out`` may replace."""
+    import torch
+
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception:  # noqa: BLE001 - anything unreadable is not ours
+        return False
+    family = FORMAT.rsplit("/", 1)[0] + "/"
+    return isinstance(blob, dict) and str(blob.get("format", "")).startswith(family)
+
+
 def _read(path):
     import torch
 

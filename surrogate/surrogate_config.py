@@ -125,15 +125,10 @@ class SurrogateConfig:
                 f"need validation_points >= 0 and validation_replicates >= 2, got "
                 f"{self.validation_points}, {self.validation_replicates}"
             )
-        from .model import _n_weights
+        from .model import check_network_memory
 
-        check_memory(  # as StressSurrogate.fit checks it, but before the report's DOE
-            f"[surrogate] a network of hidden = {list(self.hidden)}",
-            (int(self.n_members) if self.form == "ensemble" else 1)
-            * 16
-            * (_n_weights(self.hidden) + int(self.batch_size) * sum(map(int, self.hidden))),
-            "use smaller hidden widths or batch_size",
-        )
+        # as StressSurrogate.fit checks it, but before the report's DOE
+        check_network_memory("[surrogate]", self.form, self.n_members, self.hidden, self.batch_size)
         runs = int(self.validation_points) * int(self.validation_replicates)
         check_memory(  # before training, as [doe] is checked before its DOE
             f"[surrogate] a validation DOE of validation_points={self.validation_points} x "
