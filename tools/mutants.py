@@ -101,8 +101,8 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "kernel-convective",
         "physics/dynamics/_kernel.py",
-        "wbd = _fma(_ld(vdpsi, w * nm + k), q, _fma(ph, _ld(yt, nm + k), wbd))",
-        "wbd = _fma(ph, _ld(yt, nm + k), wbd)",
+        "wbd = _fma(_ld(vdpsi, w * nm + k), q, _fma(ph, _ld(y, sb + nm + k), wbd))",
+        "wbd = _fma(ph, _ld(y, sb + nm + k), wbd)",
         KERNEL_TESTS,
         "convective term v dw/dx of the deck velocity removed",
     ),
@@ -369,6 +369,22 @@ MUTANTS: tuple[Mutant, ...] = (
         "if n % ABORT_EVERY == 0 and abort[0] == 12345:",
         ("tests/physics/test_kernel.py", "tests/experiments/test_signals_env.py"),
         "the RK4 kernel never reads its abort flag (Ctrl-C waits for the call)",
+    ),
+    Mutant(
+        "kernel-mixed-vehicles",
+        "physics/dynamics/_kernel.py",
+        "a = _fnma(_ld(cv, q), xd, _fnma(_ld(kv, q), x, a))",
+        "a = _fnma(_ld(cv, q), xd, _fnma(_ld(cv, q), x, a))",
+        ("tests/physics/test_kernel.py",),
+        "a lane group of mixed vehicles applies its damping as stiffness (per-lane path)",
+    ),
+    Mutant(
+        "kernel-schedule",
+        "physics/dynamics/_kernel.py",
+        "        t = np.argmin(load)",
+        "        t = np.argmax(load)",
+        ("tests/physics/test_kernel.py",),
+        "the lane groups are dealt to the busiest thread (one thread does the batch)",
     ),
 )
 

@@ -5,8 +5,8 @@ number of steps and taken ``LANES`` at a time: the state of a lane group is
 held as structure-of-arrays (``y[dof, lane]``) and every state-dependent
 operation is a loop over the lanes, which LLVM turns into SIMD instructions
 (eight float64 lanes: two AVX2 registers per value, two independent streams);
-``numba.prange`` spreads the groups over the cores, in a snake order of their
-lengths so that each core gets short and long crossings alike. Each lane keeps
+``numba.prange`` spreads the groups over the cores (dealt to them beforehand by
+their lengths, see below). Each lane keeps
 its own step and step count (a lane that has finished stops recording; sorting
 keeps the groups' step counts close), so a crossing alone and the same crossing
 in any batch give the same numbers: no operation mixes lanes, and the only
@@ -26,9 +26,31 @@ forces from the relative displacement and velocity, clips them at zero
 ``M^-1 K``, ``M^-1 C``, ``M^-1 T^T`` and ``T`` are applied through their
 non-zero pattern (the union over the group's lanes), a row at a time with the
 row's sum held in registers, its terms in the order of the dense sweeps.
-While the bridge is at rest and no wheel has reached the span in any lane of a
-group (the approach, about half the steps), its rows of the stages and the update
-are skipped: they would stay exact zeros.
+Where every lane of a group holds the same vehicle (a batch of one truck type, and
+a padding lane repeats the group's last crossing) those coefficients are scalars
+broadcast to the lanes: ``fma(-s, x, z)`` is each lane's ``fma(-v, x, z)`` with
+``v = s``, the same bits from one load instead of a row of them; a group of mixed vehicles
+takes a coefficient per lane. While the bridge is at rest and no wheel has
+reached the span in any lane of a group (the approach, about half the steps),
+its rows of the stages and the update are skipped: they would stay exact zeros.
+The stage states are kept side by side with the state (``y`` holds four blocks:
+the state, read as stage 1's, then stages 2 to 4), so a displacement's
+derivative, its stage's velocity, is read where it is instead of being copied
+into the derivatives at every stage (a saving of stores, which one 128-bit port
+makes the scarce resource on this machine's CPU).
+
+Every LANES-wide array is flat (row ``r``, lane ``l`` at ``r * LANES + l``) and
+indexed with unsigned integers (:func:`_ld`, :func:`_lx`): numba indexes with a
+signed integer through a negative-index wrap and a 2-D array through its run-time
+row length, integer work that outnumbered the arithmetic in the inner loops (the
+vehicle's row sums took about 40 instructions for 4 fused multiply-adds; 14 now).
+The lane groups are dealt to the threads before the parallel loop, longest first,
+each to the thread with the least work so far (the longest-processing-time rule;
+a group's work is its longest crossing's step count): the snake order this
+replaced left one of two threads idle some 8 % of a batch of 256.
+The flat unsigned indexing, the scalar coefficients, the stage blocks and the
+dealing give the same bits as the kernel before them (issue 12:
+``benchmarks/ab_kernel.py``, every summary equal; 1.4x its integration speed).
 Results agree with the one-crossing-per-iteration kernel this replaced (issue
 12; ``benchmarks/_baseline_kernel.py``) to round-off: the Horner form,
 stage 4's time ``(n + 1) dt`` instead of ``n dt + dt`` and fused multiply-adds
@@ -47,7 +69,7 @@ from __future__ import annotations
 
 import numpy as np
 from llvmlite import ir
-from numba import njit, prange, types
+from numba import config, njit, prange, types
 from numba.extending import intrinsic
 
 __all__ = ["integrate", "element_blocks", "element_polynomials", "LANES", "ABORT_EVERY", "N_ROWS"]
@@ -57,6 +79,10 @@ __all__ = ["integrate", "element_blocks", "element_polynomials", "LANES", "ABORT
 LANES = 8
 #: Rows of a wheel line's per-element polynomial table (:func:`element_polynomials`).
 N_ROWS = 7
+#: Threads the lane groups are dealt to (numba's pool size, fixed when numba starts: a
+#: compile-time constant, so the compiled kernel stays cacheable; fewer threads set later with
+#: ``numba.set_num_threads`` take several of these lists each).
+_THREADS = int(config.NUMBA_NUM_THREADS)
 #: Steps between two reads of :func:`integrate`'s ``abort`` flag, which another thread may
 #: set while the kernel runs without the GIL (how Ctrl-C reaches it: see
 #: ``physics.dynamics.solver.interrupt_kernels``); a load and a compare, free beside a step.
@@ -155,10 +181,12 @@ def _road_weights(gx0, gdx, inv_gdx, n, x):
 
 @njit(cache=True, inline="always")
 def _road(rflat, dflat, row, wts):
-    """Road elevation and slope on grid row ``row`` (weights from :func:`_road_weights`)."""
+    """Road elevation and slope of the flat grid row starting at ``row`` (weights from
+    :func:`_road_weights`)."""
     j, a0, a1, a2, a3, c0, c1, c2, c3 = wts
-    r0, r1 = rflat[row, j], rflat[row, j + 1]
-    d0, d1 = dflat[row, j], dflat[row, j + 1]
+    o = row + _u(j)
+    r0, r1 = rflat[o], rflat[o + _U1]
+    d0, d1 = dflat[o], dflat[o + _U1]
     r = _fma1(a3, d1, _fma1(a2, r1, _fma1(a1, d0, a0 * r0)))
     dr = _fma1(c1, r1, c0 * r0) + _fma1(c3, d1, c2 * d0)
     return r, dr
@@ -166,24 +194,48 @@ def _road(rflat, dflat, row, wts):
 
 # -- LANES-wide values: a crossing per lane, held as tuples so that they live in registers
 # (numba's arrays may alias one another, which keeps LLVM from vectorising loops over lanes
-# and from holding accumulators in registers; tuples are plain SSA values)
+# and from holding accumulators in registers; tuples are plain SSA values). Their arrays are
+# flat, row r's lanes at r * LANES ...: numba indexes with a signed integer through a
+# negative-index wrap (a compare and a select per index) and a 2-D array through its
+# run-time row length (a multiply); an unsigned index (``_u``) into a flat array with the
+# constant row length takes neither. Same arithmetic, same bits: 1.3x the step loop's speed.
+
+_u = np.uint64
+_U1, _U2, _U3, _U4, _U5, _U6, _U7 = (np.uint64(i) for i in range(1, 8))
+_UL = np.uint64(LANES)
+
+
+@njit(cache=True, inline="always")
+def _lx(r, ln):
+    """Flat index of row ``r``, lane ``ln`` (unsigned: no wrap)."""
+    return _u(r) * _UL + _u(ln)
+
+
+@njit(cache=True, inline="always")
+def _ldo(a, o):
+    """The LANES values of a flat array from unsigned offset ``o`` (a row times LANES)."""
+    return (a[o], a[o + _U1], a[o + _U2], a[o + _U3], a[o + _U4], a[o + _U5], a[o + _U6],
+            a[o + _U7])  # fmt: skip
 
 
 @njit(cache=True, inline="always")
 def _ld(a, r):
-    return (a[r, 0], a[r, 1], a[r, 2], a[r, 3], a[r, 4], a[r, 5], a[r, 6], a[r, 7])
+    """Row ``r`` of a flat LANES-wide array."""
+    return _ldo(a, _u(r) * _UL)
 
 
 @njit(cache=True, inline="always")
 def _st(a, r, x):
-    a[r, 0] = x[0]
-    a[r, 1] = x[1]
-    a[r, 2] = x[2]
-    a[r, 3] = x[3]
-    a[r, 4] = x[4]
-    a[r, 5] = x[5]
-    a[r, 6] = x[6]
-    a[r, 7] = x[7]
+    """Store ``x`` in row ``r`` of a flat LANES-wide array."""
+    o = _u(r) * _UL
+    a[o] = x[0]
+    a[o + _U1] = x[1]
+    a[o + _U2] = x[2]
+    a[o + _U3] = x[3]
+    a[o + _U4] = x[4]
+    a[o + _U5] = x[5]
+    a[o + _U6] = x[6]
+    a[o + _U7] = x[7]
 
 
 @njit(cache=True, inline="always")
@@ -279,6 +331,21 @@ def _sfma(s, x, z):
 
 
 @njit(cache=True, inline="always")
+def _k14(a, r, stride):
+    """RK4's ``k1 + 2 k2 + 2 k3 + k4`` from rows ``r + s * stride`` (s = 0 .. 3) of ``a``."""
+    return _add(
+        _sfma(2.0, _ld(a, r + 2 * stride), _sfma(2.0, _ld(a, r + stride), _ld(a, r))),
+        _ld(a, r + 3 * stride),
+    )
+
+
+@njit(cache=True, inline="always")
+def _bc(s):
+    """The scalar ``s`` in every lane."""
+    return (s, s, s, s, s, s, s, s)
+
+
+@njit(cache=True, inline="always")
 def _clip0(x):
     """Lift-off: a tensile (negative) tyre force is zero; NaN stays NaN."""
     return (
@@ -300,7 +367,8 @@ def _pattern(a, c, lanes, n_real, transpose):
     Entry (outer o, inner r) is ``a[lane_b, o, r]`` (``a[lane_b, r, o]`` when ``transpose``);
     ``c`` (same shape as ``a``, or zero-sized) is a second matrix on the same pattern.
     Returns ``outer, inner`` (P,) ordered by outer then inner, as a dense double loop visits
-    them, and the values ``va, vc`` (P, LANES), zero in padding lanes.
+    them, and the values ``va, vc`` (P * LANES,: flat rows), a padding lane (``n_real`` and
+    beyond) with the values of ``lanes``' crossing, the group's last.
     """
     n_o = a.shape[2] if transpose else a.shape[1]
     n_i = a.shape[1] if transpose else a.shape[2]
@@ -323,37 +391,53 @@ def _pattern(a, c, lanes, n_real, transpose):
                 npat += 1
     outer = np.empty(npat, np.int64)
     inner = np.empty(npat, np.int64)
-    va = np.zeros((npat, LANES))
-    vc = np.zeros((npat, LANES))
+    va = np.zeros(npat * LANES)
+    vc = np.zeros(npat * LANES)
     p = 0
     for o in range(n_o):
         for r in range(n_i):
             if mask[o, r]:
                 outer[p] = o
                 inner[p] = r
-                for ln in range(n_real):
+                for ln in range(LANES):  # padding lanes: the last real crossing's values
                     b = lanes[ln]
-                    va[p, ln] = a[b, r, o] if transpose else a[b, o, r]
+                    va[p * LANES + ln] = a[b, r, o] if transpose else a[b, o, r]
                     if two:
-                        vc[p, ln] = c[b, r, o] if transpose else c[b, o, r]
+                        vc[p * LANES + ln] = c[b, r, o] if transpose else c[b, o, r]
                 p += 1
     return outer, inner, va, vc
 
 
 @njit(cache=True)
-def _lane_rows(a, lanes, n_real):
-    """(B, K) -> (K, LANES): the rows of the group's crossings, padding lanes zero."""
-    out = np.zeros((a.shape[1], LANES))
-    for ln in range(n_real):
+def _lanes_alike(va):
+    """(P * LANES,) flat rows -> their first lanes (P,) and whether every lane equals it."""
+    p = va.size // LANES
+    first = np.empty(p)
+    alike = True
+    for q in range(p):
+        first[q] = va[q * LANES]
+        for ln in range(1, LANES):
+            if va[q * LANES + ln] != first[q]:
+                alike = False
+    return first, alike
+
+
+@njit(cache=True)
+def _lane_rows(a, lanes):
+    """(B, K) -> (K * LANES,): the rows of the group's crossings (flat); a padding lane
+    repeats its crossing (``lanes``), the group's last."""
+    out = np.empty(a.shape[1] * LANES)
+    for ln in range(LANES):
         for k in range(a.shape[1]):
-            out[k, ln] = a[lanes[ln], k]
+            out[k * LANES + ln] = a[lanes[ln], k]
     return out
 
 
 @njit(cache=True)
 def _row_starts(outer, n):
-    """Start of each of the ``n`` rows in a pattern sorted by row (``outer``); (n + 1,)."""
-    starts = np.zeros(n + 1, np.int64)
+    """Start of each of the ``n`` rows in a pattern sorted by row (``outer``); (n + 1,),
+    unsigned (loops over a row's range then index without a wrap)."""
+    starts = np.zeros(n + 1, np.uint64)
     for p in range(outer.size):
         starts[outer[p] + 1] = p + 1
     for r in range(n):
@@ -422,21 +506,43 @@ def integrate(
             y0, rg, drg, gx0, gdx, out_stress, out_force, out_q, out_min_force, abort,
         )  # fmt: skip
         return
-    # prange hands each thread an equal run of consecutive iterations: taken in the order of
-    # the groups' lengths, one thread would get all the slow (long) crossings (3/4 efficiency
-    # on two threads for speeds 10-30 m/s). A snake order (shortest, longest, second
-    # shortest, ...) gives every run short and long groups alike.
-    for gg in prange(n_groups):
-        g = gg // 2 if gg % 2 == 0 else n_groups - 1 - gg // 2
-        lanes = np.empty(LANES, np.int64)
-        n_real = min(LANES, nb - g * LANES)
-        for ln in range(LANES):
-            lanes[ln] = order[g * LANES + min(ln, n_real - 1)]
-        _integrate_group(
-            lanes, n_real, dts, n_steps, record_every, omega, zeta, blocks, line_of, le,
-            span, smodal, minv_k, minv_c, minv_tt, tmap, kt, ct, ps, wx, track, speed, x0,
-            y0, rg, drg, gx0, gdx, out_stress, out_force, out_q, out_min_force, abort,
-        )  # fmt: skip
+    # prange hands each thread an equal run of consecutive iterations: the groups are dealt
+    # to the threads beforehand, longest first, each to the thread with the least work so
+    # far (a group's work: its longest crossing's steps), one prange iteration per thread.
+    sched, n_of = _schedule(n_steps, order, nb, n_groups, _THREADS)
+    for t in prange(sched.shape[0]):
+        for c in range(n_of[t]):
+            g = sched[t, c]
+            lanes = np.empty(LANES, np.int64)
+            n_real = min(LANES, nb - g * LANES)
+            for ln in range(LANES):
+                lanes[ln] = order[g * LANES + min(ln, n_real - 1)]
+            _integrate_group(
+                lanes, n_real, dts, n_steps, record_every, omega, zeta, blocks, line_of, le,
+                span, smodal, minv_k, minv_c, minv_tt, tmap, kt, ct, ps, wx, track, speed,
+                x0, y0, rg, drg, gx0, gdx, out_stress, out_force, out_q, out_min_force, abort,
+            )  # fmt: skip
+
+
+@njit(cache=True)
+def _schedule(n_steps, order, nb, n_groups, n_threads):
+    """Groups dealt to ``n_threads`` threads, longest first, each to the least loaded one.
+
+    Returns ``sched`` (T, n_groups) group indices, ``n_of`` (T,) groups per thread, with
+    ``T = min(n_threads, n_groups)``; a group's work is its longest crossing's step count.
+    """
+    nt = max(1, min(n_threads, n_groups))
+    sched = np.zeros((nt, n_groups), np.int64)
+    n_of = np.zeros(nt, np.int64)
+    load = np.zeros(nt)
+    for gg in range(n_groups):
+        g = n_groups - 1 - gg  # sorted by steps: the last group is the longest
+        last = order[min(nb, (g + 1) * LANES) - 1]
+        t = np.argmin(load)
+        sched[t, n_of[t]] = g
+        n_of[t] += 1
+        load[t] += n_steps[last] + 1.0
+    return sched, n_of
 
 
 @njit(cache=True, nogil=True)
@@ -457,28 +563,32 @@ def _integrate_group(
     keep_f = out_force.shape[0] > 0
     om2 = omega * omega
     c2 = 2.0 * zeta * omega
-    # per-lane constants (padding lanes repeat the last real one; they never record)
-    lane_c = np.empty((3, LANES))  # dt, dt / 2, dt / 6
+    # per-lane constants (padding lanes repeat the last real one; they never record); every
+    # LANES-wide array is flat (row r, lane l at r * LANES + l: see _ld)
+    lane_c = np.empty(3 * LANES)  # dt, dt / 2, dt / 6
     ns = np.empty(LANES, np.int64)
-    y = np.empty((ny, LANES))
+    # the state (rows 0 .. ny) and the states of stages 2, 3 and 4 (rows st * ny ..): a
+    # displacement's derivative is the velocity in its stage's state, read there, not copied
+    y = np.zeros(4 * ny * LANES)
     for ln in range(LANES):
         b = lanes[ln]
-        lane_c[0, ln] = dts[b]
-        lane_c[1, ln] = 0.5 * dts[b]
-        lane_c[2, ln] = dts[b] / 6.0
+        lane_c[ln] = dts[b]
+        lane_c[LANES + ln] = 0.5 * dts[b]
+        lane_c[2 * LANES + ln] = dts[b] / 6.0
         ns[ln] = n_steps[b]
         for j in range(ny):
-            y[j, ln] = y0[b, j]
+            y[j * LANES + ln] = y0[b, j]
     dt = _ld(lane_c, 0)
     hdt = _ld(lane_c, 1)
     dt6 = _ld(lane_c, 2)
     nmax = ns.max()
-    ktl = _lane_rows(kt, lanes, n_real)
-    ctl = _lane_rows(ct, lanes, n_real)
-    psl = _lane_rows(ps, lanes, n_real)
+    ktl = _lane_rows(kt, lanes)
+    ctl = _lane_rows(ct, lanes)
+    psl = _lane_rows(ps, lanes)
     # vehicle matrices through their non-zero patterns, row by row (row j's sum in a register,
     # its terms in the order of the dense sweeps: M^-1 K, M^-1 C by DOF m, then M^-1 T^T by
-    # wheel i); T by wheel then DOF
+    # wheel i); T by wheel then DOF. The column indices become unsigned offsets into y
+    # (k_y: displacement, k_y + vstep: velocity) and dpw.
     none = np.zeros((0, 0, 0))
     k_r, k_m, kv, cv = _pattern(minv_k, minv_c, lanes, n_real, False)
     t_r, t_i, tt_v, _ = _pattern(minv_tt, none, lanes, n_real, False)
@@ -486,51 +596,72 @@ def _integrate_group(
     k_0 = _row_starts(k_r, nv)
     t_0 = _row_starts(t_r, nv)
     tm_0 = _row_starts(tm_r, nw)  # wheel i's entries of T
+    k_y = np.empty(k_m.size, np.uint64)
+    for q in range(k_m.size):
+        k_y[q] = _u(iv + k_m[q]) * _UL
+    t_w = np.empty(t_i.size, np.uint64)
+    for q in range(t_i.size):
+        t_w[q] = _u(t_i[q]) * _UL
+    tm_y = np.empty(tm_c.size, np.uint64)
+    for q in range(tm_c.size):
+        tm_y[q] = _u(iv + tm_c[q]) * _UL
+    vstep = _u(nv) * _UL
+    # Where every lane holds the same vehicle (padding lanes copy the last real one), its
+    # coefficients are applied as scalars broadcast to the lanes: fma(-s, x, z) is the
+    # lane's own fma(-v, x, z) with v = s, bit for bit, from one load instead of a row.
+    kv1, uni_k = _lanes_alike(kv)
+    cv1, uni_c = _lanes_alike(cv)
+    tt1, uni_t = _lanes_alike(tt_v)
+    tm1, uni_m = _lanes_alike(tm_v)
+    kt1, uni_kt = _lanes_alike(ktl)
+    ct1, uni_ct = _lanes_alike(ctl)
+    ps1, uni_ps = _lanes_alike(psl)
+    uni = uni_k and uni_c and uni_t and uni_m and uni_kt and uni_ct and uni_ps
     # sampled line functions and road: slots 0/1 the whole-step times (alternating), 2 the half
-    psi = np.zeros((3 * nw * ncol, LANES))
-    vdpsi = np.zeros((3 * nw * nm, LANES))
-    road = np.zeros((3 * nw, LANES))
-    vdroad = np.zeros((3 * nw, LANES))
+    psi = np.zeros(3 * nw * ncol * LANES)
+    vdpsi = np.zeros(3 * nw * nm * LANES)
+    road = np.zeros(3 * nw * LANES)
+    vdroad = np.zeros(3 * nw * LANES)
     anyon = np.zeros(3 * nw, np.int8)
-    was_on = np.zeros((3 * nw, LANES), np.int8)
+    was_on = np.zeros(3 * nw * LANES, np.int8)
     ts = np.empty(LANES)
-    yt = np.zeros((ny, LANES))
-    kk = np.zeros((4 * ny, LANES))
-    pw = np.zeros((nw, LANES))
-    sig = np.zeros((nd, LANES))
-    dpw = np.zeros((nw, LANES))  # P - P_s
+    kk = np.zeros(4 * ny * LANES)
+    pw = np.zeros(nw * LANES)
+    sig = np.zeros(nd * LANES)
+    dpw = np.zeros(nw * LANES)  # P - P_s
     pmin = np.full(LANES, np.inf)
     zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     # per-lane tables of the sampling, and flat views of the blocks and road grids
     n_el = blocks.shape[1]
-    bflat = blocks.reshape(blocks.shape[0] * n_el * N_ROWS, ncol)
-    rflat = rg.reshape(rg.shape[0] * 2, rg.shape[2])
-    dflat = drg.reshape(drg.shape[0] * 2, drg.shape[2])
-    lane_f = np.zeros((3, LANES))
-    wxl = np.zeros((nw, LANES))
-    trkl = np.zeros((nw, LANES), np.int64)
-    blk0 = np.zeros((nw, LANES), np.int64)
+    bflat = blocks.reshape(blocks.size)
+    n_grid = rg.shape[2]
+    rflat = rg.reshape(rg.size)
+    dflat = drg.reshape(drg.size)
+    lane_f = np.zeros(3 * LANES)
+    wxl = np.zeros(nw * LANES)
+    trkl = np.zeros(nw * LANES, np.uint64)  # start of the wheel's track in rflat
+    blk0 = np.zeros(nw * LANES, np.uint64)  # start of the wheel's line in bflat
     for ln in range(n_real):
         b = lanes[ln]
-        lane_f[0, ln] = x0[b]
-        lane_f[1, ln] = speed[b]
-        lane_f[2, ln] = gx0[b]
+        lane_f[ln] = x0[b]
+        lane_f[LANES + ln] = speed[b]
+        lane_f[2 * LANES + ln] = gx0[b]
         for i in range(nw):
-            wxl[i, ln] = wx[b, i]
-            trkl[i, ln] = 2 * b + track[b, i]
-            blk0[i, ln] = line_of[b, i] * n_el * N_ROWS
+            wxl[i * LANES + ln] = wx[b, i]
+            trkl[i * LANES + ln] = _u(2 * b + track[b, i]) * _u(n_grid)
+            blk0[i * LANES + ln] = _u(line_of[b, i] * n_el * N_ROWS * ncol)
+    u_ncol = _u(ncol)
+    u_el = _u(N_ROWS * ncol)  # one element's table
     # The bridge at rest with no wheel on the span (the approach) stays exactly at rest: its
     # rows of the stages and the update are skipped until a wheel reaches the span in some
     # lane (``live``); they stay the zeros the skipped arithmetic would give (y and the
     # records bit for bit from the solver's +0.0 start; kk up to the sign of a zero, which no
     # sum can see; a -0.0 start would stay -0.0 where the arithmetic makes it +0.0).
     live = False
-    for j in range(2 * nm):
-        for ln in range(LANES):
-            if y[j, ln] != 0.0:
-                live = True
+    for j in range(2 * nm * LANES):
+        if y[j] != 0.0:
+            live = True
     fc = 0
-    n_grid = rflat.shape[1]
     inv_gdx = 1.0 / gdx
     inv_le = 1.0 / le
     for n in range(nmax + 1):
@@ -556,56 +687,67 @@ def _integrate_group(
                 elif job == 0:
                     sl, nc = 2, nm
                     for ln in range(LANES):
-                        ts[ln] = n * lane_c[0, ln] + lane_c[1, ln]
+                        ts[ln] = n * lane_c[ln] + lane_c[LANES + ln]
                 else:
                     sl, nc = fn, ncol
                     for ln in range(LANES):
-                        ts[ln] = (n + 1) * lane_c[0, ln]
+                        ts[ln] = (n + 1) * lane_c[ln]
+                u_nc = _u(nc)
                 for i in range(nw):
                     anyon[sl * nw + i] = 0
                 for ln in range(n_real):
-                    v = lane_f[1, ln]
-                    xf = lane_f[0, ln] + v * ts[ln]
-                    gx0_l = lane_f[2, ln]
+                    v = lane_f[LANES + ln]
+                    xf = lane_f[ln] + v * ts[ln]
+                    gx0_l = lane_f[2 * LANES + ln]
                     x_prev = np.nan
                     wts = _road_weights(gx0_l, gdx, inv_gdx, n_grid, 0.0)
                     for i in range(nw):
                         w = sl * nw + i
-                        xw = xf - wxl[i, ln]
+                        wl = _lx(w, ln)
+                        il = _lx(i, ln)
+                        xw = xf - wxl[il]
                         if xw != x_prev:  # the wheels of an axle share their weights
                             wts = _road_weights(gx0_l, gdx, inv_gdx, n_grid, xw)
                             x_prev = xw
-                        r, dr = _road(rflat, dflat, trkl[i, ln], wts)
-                        road[w, ln] = r
-                        vdroad[w, ln] = v * dr
+                        r, dr = _road(rflat, dflat, trkl[il], wts)
+                        road[wl] = r
+                        vdroad[wl] = v * dr
                         # phase: shape
+                        # psi[(w * ncol + k) * LANES + ln] from p0 + k * LANES
+                        p0 = _u(w * ncol) * _UL + _u(ln)
+                        q0 = _u(w * nm) * _UL + _u(ln)
                         if (xw >= 0.0) and (xw <= span):
                             anyon[w] = 1
-                            was_on[w, ln] = 1
+                            was_on[wl] = 1
                             xl = xw * inv_le
                             e = int(xl)
                             if e > n_el - 1:
                                 e = n_el - 1
                             xi = xl - e
-                            rb = blk0[i, ln] + N_ROWS * e
-                            for k in range(nc):
-                                psi[w * ncol + k, ln] = _fma1(
+                            b0 = blk0[il] + _u(e) * u_el  # rows c0 .. d3 from b0, ncol apart
+                            b1 = b0 + u_ncol
+                            b2 = b1 + u_ncol
+                            b3 = b2 + u_ncol
+                            b4 = b3 + u_ncol
+                            b5 = b4 + u_ncol
+                            b6 = b5 + u_ncol
+                            for k in range(u_nc):
+                                psi[p0 + k * _UL] = _fma1(
                                     xi,
-                                    _fma1(xi, _fma1(xi, bflat[rb + 3, k], bflat[rb + 2, k]),
-                                          bflat[rb + 1, k]),
-                                    bflat[rb, k],
+                                    _fma1(xi, _fma1(xi, bflat[b3 + k], bflat[b2 + k]),
+                                          bflat[b1 + k]),
+                                    bflat[b0 + k],
                                 )  # fmt: skip
-                            for k in range(nm):
-                                vdpsi[w * nm + k, ln] = v * _fma1(
-                                    xi, _fma1(xi, bflat[rb + 6, k], bflat[rb + 5, k]),
-                                    bflat[rb + 4, k],
+                            for k in range(_u(nm)):
+                                vdpsi[q0 + k * _UL] = v * _fma1(
+                                    xi, _fma1(xi, bflat[b6 + k], bflat[b5 + k]), bflat[b4 + k],
                                 )  # fmt: skip
-                        elif was_on[w, ln]:  # off the span: zero, once
-                            was_on[w, ln] = 0
-                            for k in range(ncol):
-                                psi[w * ncol + k, ln] = 0.0
-                            for k in range(nm):
-                                vdpsi[w * nm + k, ln] = 0.0
+                        elif was_on[wl]:  # off the span: zero, once
+                            was_on[wl] = 0
+                            for k in range(u_ncol):
+                                psi[p0 + k * _UL] = 0.0
+                            for k in range(_u(nm)):
+                                vdpsi[q0 + k * _UL] = 0.0
                         # phase: road
                 if not live:
                     for i in range(nw):
@@ -613,32 +755,35 @@ def _integrate_group(
                             live = True
             # phase: stage
             j0 = 0 if live else 2 * nm  # the bridge's rows, or only the vehicle's
+            sb = st * ny  # this stage's state: rows sb .. sb + ny of y (stage 1: the state)
+            sbo = _u(sb) * _UL
             if st == 0:
                 slot = fc
-                for j in range(j0, ny):
-                    _st(yt, j, _ld(y, j))
-            elif st == 3:
-                slot = fn
-                for j in range(j0, ny):
-                    _st(yt, j, _fma(dt, _ld(kk, 2 * ny + j), _ld(y, j)))
             else:
-                slot = 2
-                for j in range(j0, ny):
-                    _st(yt, j, _fma(hdt, _ld(kk, (st - 1) * ny + j), _ld(y, j)))
-            o = st * ny  # this stage's rows of kk
+                slot = fn if st == 3 else 2
+                h = dt if st == 3 else hdt
+                pb = sb - ny  # the previous stage's state, its derivatives at kk row pb
+                for j in range(j0, nm):  # displacements: + h (previous stage's velocity)
+                    _st(y, sb + j, _fma(h, _ld(y, pb + nm + j), _ld(y, j)))
+                for j in range(max(j0, nm), 2 * nm):
+                    _st(y, sb + j, _fma(h, _ld(kk, pb + j), _ld(y, j)))
+                for j in range(iv, ivd):
+                    _st(y, sb + j, _fma(h, _ld(y, pb + nv + j), _ld(y, j)))
+                for j in range(ivd, ny):
+                    _st(y, sb + j, _fma(h, _ld(kk, pb + j), _ld(y, j)))
+            o = st * ny  # this stage's rows of kk (the velocities' derivatives)
             srec = rec and st == 0
             # phase: modal
             # bridge: modal damping and stiffness
             for k in range(nm if live else 0):
-                q = _ld(yt, k)
-                qd = _ld(yt, nm + k)
-                _st(kk, o + k, qd)
+                q = _ld(y, sb + k)
+                qd = _ld(y, sb + nm + k)
                 _st(kk, o + nm + k, _sfma(-om2[k], q, _smul(-c2[k], qd)))
             if srec and live:
                 for d in range(nd):
                     s = zero
                     for k in range(nm):
-                        s = _sfma(smodal[d, k], _ld(yt, k), s)
+                        s = _sfma(smodal[d, k], _ld(y, sb + k), s)
                     _st(sig, d, s)
             # phase: contact
             # wheels: deck, road, tyre force with lift-off
@@ -647,22 +792,26 @@ def _integrate_group(
                 u = zero
                 ud = zero
                 for p in range(tm_0[i], tm_0[i + 1]):
-                    tv = _ld(tm_v, p)
-                    u = _fma(tv, _ld(yt, iv + tm_c[p]), u)
-                    ud = _fma(tv, _ld(yt, ivd + tm_c[p]), ud)
+                    tv = _bc(tm1[p]) if uni else _ld(tm_v, p)
+                    u = _fma(tv, _ldo(y, sbo + tm_y[p]), u)
+                    ud = _fma(tv, _ldo(y, sbo + tm_y[p] + vstep), ud)
                 wb = zero
                 wbd = zero
                 on = anyon[w] != 0
                 if on:
                     for k in range(nm):
                         ph = _ld(psi, w * ncol + k)
-                        q = _ld(yt, k)
+                        q = _ld(y, sb + k)
                         wb = _fma(ph, q, wb)
-                        wbd = _fma(_ld(vdpsi, w * nm + k), q, _fma(ph, _ld(yt, nm + k), wbd))
+                        wbd = _fma(_ld(vdpsi, w * nm + k), q, _fma(ph, _ld(y, sb + nm + k), wbd))
                 p_i = _fma(
-                    _ld(ctl, i),
+                    _bc(ct1[i]) if uni else _ld(ctl, i),
                     _sub(_add(wbd, _ld(vdroad, w)), ud),
-                    _fma(_ld(ktl, i), _sub(_add(wb, _ld(road, w)), u), _ld(psl, i)),
+                    _fma(
+                        _bc(kt1[i]) if uni else _ld(ktl, i),
+                        _sub(_add(wb, _ld(road, w)), u),
+                        _bc(ps1[i]) if uni else _ld(psl, i),
+                    ),
                 )
                 p_i = _clip0(p_i)
                 _st(pw, i, p_i)
@@ -680,13 +829,23 @@ def _integrate_group(
             for i in range(nw):
                 _st(dpw, i, _sub(_ld(pw, i), _ld(psl, i)))
             for j in range(nv):
-                _st(kk, o + iv + j, _ld(yt, ivd + j))
                 a = zero
-                for q in range(k_0[j], k_0[j + 1]):
-                    m = k_m[q]
-                    a = _fnma(_ld(cv, q), _ld(yt, ivd + m), _fnma(_ld(kv, q), _ld(yt, iv + m), a))
-                for q in range(t_0[j], t_0[j + 1]):
-                    a = _fma(_ld(tt_v, q), _ld(dpw, t_i[q]), a)
+                if uni:  # one vehicle in every lane: its coefficients as scalars
+                    for q in range(k_0[j], k_0[j + 1]):
+                        ky = k_y[q]
+                        x = _ldo(y, sbo + ky)  # displacement, then velocity
+                        xd = _ldo(y, sbo + ky + vstep)
+                        a = _sfma(-cv1[q], xd, _sfma(-kv1[q], x, a))
+                    for q in range(t_0[j], t_0[j + 1]):
+                        a = _sfma(tt1[q], _ldo(dpw, t_w[q]), a)
+                else:
+                    for q in range(k_0[j], k_0[j + 1]):
+                        ky = k_y[q]
+                        x = _ldo(y, sbo + ky)
+                        xd = _ldo(y, sbo + ky + vstep)
+                        a = _fnma(_ld(cv, q), xd, _fnma(_ld(kv, q), x, a))
+                    for q in range(t_0[j], t_0[j + 1]):
+                        a = _fma(_ld(tt_v, q), _ldo(dpw, t_w[q]), a)
                 _st(kk, o + ivd + j, a)
             # phase: record
             if st == 0:
@@ -695,29 +854,35 @@ def _integrate_group(
                         continue
                     b = lanes[ln]
                     for i in range(nw):
-                        if pw[i, ln] < pmin[ln]:
-                            pmin[ln] = pw[i, ln]
+                        f = pw[_lx(i, ln)]
+                        if f < pmin[ln]:
+                            pmin[ln] = f
                     if rec:
                         rr = n // record_every
                         for d in range(nd):
-                            out_stress[b, rr, d] = sig[d, ln]
+                            out_stress[b, rr, d] = sig[_lx(d, ln)]
                         if keep_f:
                             for i in range(nw):
-                                out_force[b, rr, i] = pw[i, ln]
+                                out_force[b, rr, i] = pw[_lx(i, ln)]
                         if keep_q:
                             for k in range(nm):
-                                out_q[b, rr, k] = y[k, ln]
+                                out_q[b, rr, k] = y[_lx(k, ln)]
                 if n == nmax:
                     break
         if n == nmax:
             break
         # phase: update
-        for j in range(2 * nm if not live else 0, ny):
-            k14 = _add(
-                _sfma(2.0, _ld(kk, 2 * ny + j), _sfma(2.0, _ld(kk, ny + j), _ld(kk, j))),
-                _ld(kk, 3 * ny + j),
-            )
-            _st(y, j, _fma(dt6, k14, _ld(y, j)))
+        # k1 + 2 k2 + 2 k3 + k4: a displacement's from the stage states' velocities (rows
+        # s * ny + nm + j, s * ny + nv + j), updated before the velocities it reads
+        j0 = 0 if live else 2 * nm
+        for j in range(j0, nm):
+            _st(y, j, _fma(dt6, _k14(y, nm + j, ny), _ld(y, j)))
+        for j in range(max(j0, nm), 2 * nm):
+            _st(y, j, _fma(dt6, _k14(kk, j, ny), _ld(y, j)))
+        for j in range(iv, ivd):
+            _st(y, j, _fma(dt6, _k14(y, nv + j, ny), _ld(y, j)))
+        for j in range(ivd, ny):
+            _st(y, j, _fma(dt6, _k14(kk, j, ny), _ld(y, j)))
         fc = fn
     for ln in range(n_real):
         out_min_force[lanes[ln]] = pmin[ln]

@@ -71,6 +71,47 @@ def test_a_crossing_alone_equals_it_in_any_lane_group(paper_bridge, hs20):
         assert_array_equal(small[i].tyre_force, batch[i].tyre_force)
 
 
+def test_a_group_of_mixed_vehicles_equals_each_alone(paper_bridge, hs20):
+    """One vehicle in every lane takes its coefficients as scalars, a mixed group a row of
+    them per lane: both give each crossing's own numbers, bit for bit."""
+    from physics.dynamics._kernel import LANES
+
+    heavy = physics.HS20Truck(trailer_mass=30000.0, tractor_mass=3000.0)  # same 11 DOF
+    n = LANES + 3
+    vehicles = [hs20 if k % 2 else heavy for k in range(n)]
+    rng = np.random.default_rng(11)
+    speeds = rng.uniform(12, 28, n)
+    roads = [physics.RoadProfile.from_class("good", seed=100 + s) for s in range(n)]
+    batch = physics.simulate_batch(paper_bridge, vehicles, roads, speeds)
+    for i in (0, 1, LANES, n - 1):
+        one = physics.simulate(paper_bridge, vehicles[i], roads[i], speeds[i])
+        assert_array_equal(batch[i].stress, one.stress)  # bitwise
+        assert_array_equal(batch[i].tyre_force, one.tyre_force)
+        assert batch[i].min_tyre_force_n == one.min_tyre_force_n
+    # the two trucks really differ (else the mixed path would not be taken)
+    assert not np.array_equal(batch[0].tyre_force, batch[1].tyre_force)
+
+
+def test_schedule_deals_every_group_once_and_balances_the_threads():
+    from physics.dynamics._kernel import LANES, _schedule
+
+    rng = np.random.default_rng(5)
+    for nb, nt in ((256, 2), (256, 3), (37, 4), (9, 8), (16, 1)):
+        n_steps = rng.integers(1500, 5200, nb)
+        order = np.argsort(n_steps, kind="mergesort")
+        n_groups = -(-nb // LANES)
+        sched, n_of = _schedule(n_steps, order, nb, n_groups, nt)
+        assert sched.shape[0] == min(nt, n_groups)
+        dealt = np.sort(np.concatenate([sched[t, : n_of[t]] for t in range(sched.shape[0])]))
+        assert_array_equal(dealt, np.arange(n_groups))
+        work = np.array([n_steps[order[min(nb, (g + 1) * LANES) - 1]] + 1.0 for g in range(n_groups)])
+        loads = np.array([work[sched[t, : n_of[t]]].sum() for t in range(sched.shape[0])])
+        # longest-processing-time rule: no thread ends more than one group after another
+        assert loads.max() - loads.min() <= work.max()
+        if (nb, nt) == (256, 2):
+            assert loads.max() / loads.mean() < 1.01
+
+
 _CHILD = """
 import hashlib, sys, numpy as np, physics
 c = physics.simulate(physics.GirderBridge(), physics.HS20Truck(),
