@@ -141,57 +141,71 @@ _BLOCK_INDEX = {n: (np.repeat(np.arange(n), n), np.tile(np.arange(n), n)) for n 
 
 
 def assemble(spec: GrillageSpec) -> tuple[sp.csr_matrix, sp.csr_matrix]:
-    """Global stiffness and mass matrices (all DOFs, no supports applied)."""
+    """Global stiffness and mass matrices (all DOFs, no supports applied).
+
+    The element entries are laid out as a loop over girders and elements (bending, then
+    torsion), then over nodes and girder pairs (the deck) would add them, one array per
+    kind (no Python loop over elements), so the duplicates are summed in that order.
+    """
     rows: list[np.ndarray] = []
     cols: list[np.ndarray] = []
     kv: list[np.ndarray] = []
     mv: list[np.ndarray] = []
+    r4, c4 = _BLOCK_INDEX[4]  # row-major pairs: np.repeat(d, n), np.tile(d, n)
+    r2, c2 = _BLOCK_INDEX[2]
 
-    def add(dofs: list[int], ke: np.ndarray, me: np.ndarray | None) -> None:
-        d = np.asarray(dofs)
-        r, c = _BLOCK_INDEX[len(d)]  # row-major pairs: np.repeat(d, n), np.tile(d, n)
-        rows.append(d[r])
-        cols.append(d[c])
-        kv.append(ke.ravel())
-        mv.append(np.zeros(ke.size) if me is None else me.ravel())
+    def add(d4: np.ndarray, d2: np.ndarray, k4, k2, m4, m2) -> None:
+        """Entries of a run of 4-DOF and 2-DOF element pairs ``d4`` (..., 4), ``d2`` (..., 2)
+        with matrices ``k4`` (..., 4, 4), ``k2`` (..., 2, 2) (masses alike, None for none),
+        in the order of the pairs: each pair's 16 entries, then its 4."""
+        n = d4.shape[:-1]
+        rows.append(np.concatenate([d4[..., r4], d2[..., r2]], axis=-1).ravel())
+        cols.append(np.concatenate([d4[..., c4], d2[..., c2]], axis=-1).ravel())
+        k = np.concatenate(
+            [np.broadcast_to(k4, n + (4, 4)).reshape(n + (16,)),
+             np.broadcast_to(k2, n + (2, 2)).reshape(n + (4,))], axis=-1,
+        )  # fmt: skip
+        kv.append(k.ravel())
+        if m4 is None:
+            mv.append(np.zeros(k.size))
+        else:
+            m = np.concatenate(
+                [np.broadcast_to(m4, n + (4, 4)).reshape(n + (16,)),
+                 np.broadcast_to(m2, n + (2, 2)).reshape(n + (4,))], axis=-1,
+            )  # fmt: skip
+            mv.append(m.ravel())
 
     le = spec.element_length_m
+    nn = spec.n_nodes
+    e = np.arange(spec.n_elements)
     for g in range(spec.n_girders):
-        kb = hermite_stiffness(spec.ei_nm2[g], le)
-        mb = hermite_mass(spec.mass_kg_m[g], le)
-        kt = _rod(spec.gj_nm2[g], le)
-        mt = _rod_mass(spec.polar_mass_kgm[g], le)
-        for e in range(spec.n_elements):
-            i, j = e, e + 1
-            add(
-                [
-                    dof_index(spec, g, i, 0),
-                    dof_index(spec, g, i, 1),
-                    dof_index(spec, g, j, 0),
-                    dof_index(spec, g, j, 1),
-                ],
-                kb,
-                mb,
-            )
-            add([dof_index(spec, g, i, 2), dof_index(spec, g, j, 2)], kt, mt)
+        w_i = 3 * (g * nn + e)  # dof_index(spec, g, e, 0); + 1 w_x, + 2 w_y
+        w_j = w_i + 3  # node e + 1
+        add(
+            np.stack([w_i, w_i + 1, w_j, w_j + 1], axis=-1),
+            np.stack([w_i + 2, w_j + 2], axis=-1),
+            hermite_stiffness(spec.ei_nm2[g], le),
+            _rod(spec.gj_nm2[g], le),
+            hermite_mass(spec.mass_kg_m[g], le),
+            _rod_mass(spec.polar_mass_kgm[g], le),
+        )
     if spec.n_girders > 1 and (spec.deck_ei_nm > 0 or spec.deck_gj_nm > 0):
-        for node in range(spec.n_nodes):
-            trib = le / 2 if node in (0, spec.n_elements) else le
-            for g in range(spec.n_girders - 1):
-                s = float(spec.girder_y_m[g + 1] - spec.girder_y_m[g])
-                kb = hermite_stiffness(spec.deck_ei_nm * trib, s)
-                add(
-                    [
-                        dof_index(spec, g, node, 0),
-                        dof_index(spec, g, node, 2),
-                        dof_index(spec, g + 1, node, 0),
-                        dof_index(spec, g + 1, node, 2),
-                    ],
-                    kb,
-                    None,
-                )
-                kt = _rod(spec.deck_gj_nm * trib, s)
-                add([dof_index(spec, g, node, 1), dof_index(spec, g + 1, node, 1)], kt, None)
+        ng = spec.n_girders - 1
+        node = np.arange(nn)[:, None]
+        gg = np.arange(ng)[None, :]
+        a = 3 * (gg * nn + node)  # (nodes, pairs): girder g at the node ...
+        b = 3 * ((gg + 1) * nn + node)  # ... and girder g + 1
+        end = np.zeros(nn, bool)
+        end[[0, spec.n_elements]] = True
+        kb = np.empty((nn, ng, 4, 4))
+        kt = np.empty((nn, ng, 2, 2))
+        for g in range(ng):
+            s = float(spec.girder_y_m[g + 1] - spec.girder_y_m[g])
+            for is_end, trib in ((True, le / 2), (False, le)):
+                kb[end == is_end, g] = hermite_stiffness(spec.deck_ei_nm * trib, s)
+                kt[end == is_end, g] = _rod(spec.deck_gj_nm * trib, s)
+        add(np.stack([a, a + 2, b, b + 2], axis=-1), np.stack([a + 1, b + 1], axis=-1), kb, kt,
+            None, None)  # fmt: skip
     r, c = np.concatenate(rows), np.concatenate(cols)
     n = spec.n_dof
     k = sp.coo_matrix((np.concatenate(kv), (r, c)), shape=(n, n)).tocsr()

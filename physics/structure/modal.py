@@ -188,10 +188,15 @@ def _build_modal_model(
         kd, md = kf.toarray(), mf.toarray()
         if want is not None:
             lam, vec = sla.eigh(kd, md, subset_by_index=[0, min(want, n_free) - 1])
-        else:  # only the modes below the cut-off (then at least min_modes)
-            lam, vec = sla.eigh(kd, md, subset_by_value=(-np.inf, (2 * np.pi * cutoff_hz) ** 2))
-            if lam.size < min_modes:
-                lam, vec = sla.eigh(kd, md, subset_by_index=[0, min(min_modes, n_free) - 1])
+        else:  # the modes below the cut-off, at least min_modes: the first min_modes, and
+            # only if the last of them is below the cut-off the modes below it (one solve
+            # where the cut-off holds fewer than min_modes, the two solves' results as before)
+            cut = (2 * np.pi * cutoff_hz) ** 2
+            lam, vec = sla.eigh(kd, md, subset_by_index=[0, min(min_modes, n_free) - 1])
+            if lam[-1] <= cut and min_modes < n_free:
+                lam_c, vec_c = sla.eigh(kd, md, subset_by_value=(-np.inf, cut))
+                if lam_c.size >= min_modes:
+                    lam, vec = lam_c, vec_c
     else:  # shift-invert Lanczos for large models
         n_ask = min(n_free - 2, max(want or 0, 4 * min_modes, 60))
         lam, vec = spla.eigsh(kf, k=n_ask, M=mf, sigma=0.0, which="LM")

@@ -117,3 +117,79 @@ def test_bad_bridge_inputs_name_the_value():
         physics.GirderBridge().girder.thinned({"bottom_flange": 0.025})
     with pytest.raises(physics.InputError, match="EI"):
         physics.Beam(span=10.0, EI=float("nan"), mass_per_length=1.0)
+
+
+def _assemble_by_element_loop(spec):
+    """Independent assembly: dense matrices, one element at a time (no index arrays)."""
+    from physics.structure.fe import _rod, _rod_mass, hermite_mass, hermite_stiffness
+
+    n = spec.n_dof
+    k, m = np.zeros((n, n)), np.zeros((n, n))
+
+    def add(dofs, ke, me=None):
+        for a, i in enumerate(dofs):
+            for b, j in enumerate(dofs):
+                k[i, j] += ke[a, b]
+                if me is not None:
+                    m[i, j] += me[a, b]
+
+    le = spec.element_length_m
+    for g in range(spec.n_girders):
+        for e in range(spec.n_elements):
+            d = [dof_index(spec, g, e, 0), dof_index(spec, g, e, 1)]
+            d += [dof_index(spec, g, e + 1, 0), dof_index(spec, g, e + 1, 1)]
+            add(d, hermite_stiffness(spec.ei_nm2[g], le), hermite_mass(spec.mass_kg_m[g], le))
+            add(
+                [dof_index(spec, g, e, 2), dof_index(spec, g, e + 1, 2)],
+                _rod(spec.gj_nm2[g], le), _rod_mass(spec.polar_mass_kgm[g], le),
+            )  # fmt: skip
+    for node in range(spec.n_nodes):
+        trib = le / 2 if node in (0, spec.n_elements) else le
+        for g in range(spec.n_girders - 1):
+            s = float(spec.girder_y_m[g + 1] - spec.girder_y_m[g])
+            d = [dof_index(spec, g, node, 0), dof_index(spec, g, node, 2)]
+            d += [dof_index(spec, g + 1, node, 0), dof_index(spec, g + 1, node, 2)]
+            add(d, hermite_stiffness(spec.deck_ei_nm * trib, s))
+            add([dof_index(spec, g, node, 1), dof_index(spec, g + 1, node, 1)],
+                _rod(spec.deck_gj_nm * trib, s))  # fmt: skip
+    return k, m
+
+
+@pytest.mark.parametrize(
+    "kw", [{}, {"n_girders": 3, "span_m": 30.0, "n_lanes": 1}, {"n_elements": 7, "span_m": 12.0}]
+)
+def test_assembly_equals_an_element_by_element_loop(kw):
+    from physics.structure.fe import assemble
+
+    spec = physics.GirderBridge(**kw).spec
+    k, m = assemble(spec)
+    k_ref, m_ref = _assemble_by_element_loop(spec)
+    # the same terms; summed in the same order except where the dense loop adds a zero
+    assert_allclose(k.toarray(), k_ref, rtol=1e-15, atol=1e-15 * np.abs(k_ref).max())
+    assert_allclose(m.toarray(), m_ref, rtol=1e-15, atol=1e-15 * np.abs(m_ref).max())
+
+
+@pytest.mark.parametrize(
+    "kw, fewer, n_modes",
+    [({"cutoff_hz": 15.0}, True, 10), ({}, False, 10), ({"span_m": 60.0}, False, 30)],
+)
+def test_modal_model_keeps_the_modes_below_the_cut_off_and_at_least_min_modes(
+    kw, fewer, n_modes
+):
+    import scipy.linalg as sla
+
+    from physics.structure.fe import assemble
+
+    b = physics.GirderBridge(**kw)
+    mm = b.modal
+    k, m = assemble(b.spec)
+    free = mm._free
+    lam = sla.eigh(k[free][:, free].toarray(), m[free][:, free].toarray(), eigvals_only=True)
+    f_all = np.sqrt(np.clip(lam, 0, None)) / (2 * np.pi)
+    below = int(np.sum(f_all <= b.cutoff_hz))
+    assert mm.n_modes == max(below, b.min_modes)
+    # a full solve (another LAPACK path) agrees to 8e-9 on the lowest, closely spaced modes
+    assert_allclose(mm.frequencies_hz, f_all[: mm.n_modes], rtol=1e-7)
+    # 15 Hz: fewer than min_modes below it (modes above it kept); 24 m: 10; 60 m: 30
+    assert (below < b.min_modes) == fewer
+    assert mm.n_modes == n_modes
