@@ -53,7 +53,7 @@ PHASES = (
     "update",
 )
 SOURCES = {
-    "new": (ROOT / "physics/dynamics/_kernel.py", ("integrate", "_integrate_group")),
+    "new": (ROOT / "physics/dynamics/_kernel.py", ("integrate", "_integrate", "_integrate_group")),
     "baseline": (ROOT / "benchmarks/_baseline_kernel.py", ("integrate",)),
 }
 _MARK = re.compile(r"^(\s*)# phase: (\w+)\s*$")

@@ -78,6 +78,21 @@ class VehicleModel:
     wheel_track: np.ndarray
     dof_names: tuple[str, ...] = field(default_factory=tuple)
 
+    def __post_init__(self) -> None:
+        # the solver indexes the road grids by track without bounds checks
+        track = np.asarray(self.wheel_track)
+        if track.shape != np.shape(self.static_load):
+            raise InputError(
+                f"vehicle {self.name!r}: wheel_track has shape {track.shape}, expected one "
+                f"track per wheel ({np.size(self.static_load)})"
+            )
+        bad = track[~np.isin(track, (0, 1))]
+        if bad.size:
+            raise InputError(
+                f"vehicle {self.name!r}: wheel_track {bad.flat[0].item()!r} must be 0 (left) "
+                "or 1 (right)"
+            )
+
     @property
     def n_dof(self) -> int:
         return self.mass.shape[0]

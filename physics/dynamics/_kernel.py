@@ -26,8 +26,9 @@ forces from the relative displacement and velocity, clips them at zero
 ``M^-1 K``, ``M^-1 C``, ``M^-1 T^T`` and ``T`` are applied through their
 non-zero pattern (the union over the group's lanes), a row at a time with the
 row's sum held in registers, its terms in the order of the dense sweeps.
-Where every lane of a group holds the same vehicle (a batch of one truck type, and
-a padding lane repeats the group's last crossing) those coefficients are scalars
+Where every lane of a group holds the same vehicle (a batch of one truck type; a
+padding lane takes the coefficients, step and start state of the group's last
+crossing, but no road or span, and never records) those coefficients are scalars
 broadcast to the lanes: ``fma(-s, x, z)`` is each lane's ``fma(-v, x, z)`` with
 ``v = s``, the same bits from one load instead of a row of them; a group of mixed vehicles
 takes a coefficient per lane. While the bridge is at rest and no wheel has
@@ -69,7 +70,7 @@ from __future__ import annotations
 
 import numpy as np
 from llvmlite import ir
-from numba import config, njit, prange, types
+from numba import get_num_threads, njit, prange, types
 from numba.extending import intrinsic
 
 __all__ = ["integrate", "element_blocks", "element_polynomials", "LANES", "ABORT_EVERY", "N_ROWS"]
@@ -79,10 +80,6 @@ __all__ = ["integrate", "element_blocks", "element_polynomials", "LANES", "ABORT
 LANES = 8
 #: Rows of a wheel line's per-element polynomial table (:func:`element_polynomials`).
 N_ROWS = 7
-#: Threads the lane groups are dealt to (numba's pool size, fixed when numba starts: a
-#: compile-time constant, so the compiled kernel stays cacheable; fewer threads set later with
-#: ``numba.set_num_threads`` take several of these lists each).
-_THREADS = int(config.NUMBA_NUM_THREADS)
 #: Steps between two reads of :func:`integrate`'s ``abort`` flag, which another thread may
 #: set while the kernel runs without the GIL (how Ctrl-C reaches it: see
 #: ``physics.dynamics.solver.interrupt_kernels``); a load and a compare, free beside a step.
@@ -410,14 +407,16 @@ def _pattern(a, c, lanes, n_real, transpose):
 
 @njit(cache=True)
 def _lanes_alike(va):
-    """(P * LANES,) flat rows -> their first lanes (P,) and whether every lane equals it."""
+    """(P * LANES,) flat rows -> their first lanes (P,) and whether every lane holds the same
+    bits (so -0.0 and +0.0 differ, and a NaN is never alike)."""
     p = va.size // LANES
+    bits = va.view(np.int64)
     first = np.empty(p)
     alike = True
     for q in range(p):
         first[q] = va[q * LANES]
         for ln in range(1, LANES):
-            if va[q * LANES + ln] != first[q]:
+            if bits[q * LANES + ln] != bits[q * LANES] or va[q * LANES] != va[q * LANES]:
                 alike = False
     return first, alike
 
@@ -446,40 +445,11 @@ def _row_starts(outer, n):
     return starts
 
 
-@njit(parallel=True, cache=True, nogil=True)
 def integrate(
-    dts,
-    n_steps,
-    record_every,
-    omega,
-    zeta,
-    blocks,
-    line_of,
-    le,
-    span,
-    smodal,
-    minv_k,
-    minv_c,
-    minv_tt,
-    tmap,
-    kt,
-    ct,
-    ps,
-    wx,
-    track,
-    speed,
-    x0,
-    y0,
-    rg,
-    drg,
-    gx0,
-    gdx,
-    out_stress,
-    out_force,
-    out_q,
-    out_min_force,
-    abort,
-):
+    dts, n_steps, record_every, omega, zeta, blocks, line_of, le, span, smodal, minv_k,
+    minv_c, minv_tt, tmap, kt, ct, ps, wx, track, speed, x0, y0, rg, drg, gx0, gdx,
+    out_stress, out_force, out_q, out_min_force, abort,
+):  # fmt: skip
     """Integrate ``B`` crossings with fixed-step RK4.
 
     Shapes: ``dts, speed, x0, gx0`` (B,); ``n_steps`` (B,) int; ``omega, zeta`` (M,);
@@ -491,7 +461,34 @@ def integrate(
     ``out_stress`` (B, R, D); ``out_force`` (B, R, W) and ``out_q`` (B, R, M), each
     skipped when given with a zero leading dimension; ``out_min_force`` (B,).
     ``abort`` (1,) int: read every ``ABORT_EVERY`` steps; non-zero stops the call early.
+
+    A Python function: it checks what the compiled loop no longer bounds-checks (its indices
+    are unsigned, without numba's negative-index wrap) and hands the compiled
+    :func:`_integrate` the number of threads numba runs now (a global read inside it would
+    be frozen into numba's cache by the process that compiled it).
     """
+    if rg.ndim != 3 or rg.shape[2] < 2 or drg.shape != rg.shape:
+        raise ValueError(f"road grids must be (B, 2, >= 2) arrays, got {rg.shape}, {drg.shape}")
+    if track.size and (track.min() < 0 or track.max() > 1):
+        raise ValueError("wheel tracks must be 0 (left) or 1 (right)")
+    if line_of.size and (line_of.min() < 0 or line_of.max() >= blocks.shape[0]):
+        raise ValueError("a wheel's line index is outside the line blocks")
+    _integrate(
+        dts, n_steps, record_every, omega, zeta, blocks, line_of, le, span, smodal, minv_k,
+        minv_c, minv_tt, tmap, kt, ct, ps, wx, track, speed, x0, y0, rg, drg, gx0, gdx,
+        out_stress, out_force, out_q, out_min_force, abort, get_num_threads(),
+    )  # fmt: skip
+
+
+@njit(parallel=True, cache=True, nogil=True)
+def _integrate(
+    dts, n_steps, record_every, omega, zeta, blocks, line_of, le, span, smodal, minv_k,
+    minv_c, minv_tt, tmap, kt, ct, ps, wx, track, speed, x0, y0, rg, drg, gx0, gdx,
+    out_stress, out_force, out_q, out_min_force, abort,
+    n_threads,
+):  # fmt: skip
+    """:func:`integrate`, compiled; ``n_threads`` the lists the lane groups are dealt to."""
+
     nb = dts.shape[0]
     blocks = element_polynomials(blocks, le)
     order = np.argsort(n_steps, kind="mergesort")
@@ -507,9 +504,10 @@ def integrate(
         )  # fmt: skip
         return
     # prange hands each thread an equal run of consecutive iterations: the groups are dealt
-    # to the threads beforehand, longest first, each to the thread with the least work so
-    # far (a group's work: its longest crossing's steps), one prange iteration per thread.
-    sched, n_of = _schedule(n_steps, order, nb, n_groups, _THREADS)
+    # to the n_threads threads beforehand, longest first, each to the thread with the least
+    # work so far (a group's work: its longest crossing's steps), one prange iteration per
+    # thread (n_threads is numba's thread count at the call).
+    sched, n_of = _schedule(n_steps, order, nb, n_groups, n_threads)
     for t in prange(sched.shape[0]):
         for c in range(n_of[t]):
             g = sched[t, c]
@@ -529,7 +527,8 @@ def _schedule(n_steps, order, nb, n_groups, n_threads):
     """Groups dealt to ``n_threads`` threads, longest first, each to the least loaded one.
 
     Returns ``sched`` (T, n_groups) group indices, ``n_of`` (T,) groups per thread, with
-    ``T = min(n_threads, n_groups)``; a group's work is its longest crossing's step count.
+    ``T = max(1, min(n_threads, n_groups))``; a group's work is its longest crossing's step
+    count.
     """
     nt = max(1, min(n_threads, n_groups))
     sched = np.zeros((nt, n_groups), np.int64)

@@ -143,9 +143,10 @@ _BLOCK_INDEX = {n: (np.repeat(np.arange(n), n), np.tile(np.arange(n), n)) for n 
 def assemble(spec: GrillageSpec) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     """Global stiffness and mass matrices (all DOFs, no supports applied).
 
-    The element entries are laid out as a loop over girders and elements (bending, then
-    torsion), then over nodes and girder pairs (the deck) would add them, one array per
-    kind (no Python loop over elements), so the duplicates are summed in that order.
+    The element entries are laid out in the order a loop over girders and elements
+    (bending, then torsion), then over nodes and girder pairs (the deck) adds them, one
+    array per kind (no Python loop over elements): the same COO arrays, entry for entry, as
+    that loop built, so the same matrices bit for bit.
     """
     rows: list[np.ndarray] = []
     cols: list[np.ndarray] = []

@@ -188,15 +188,22 @@ def _build_modal_model(
         kd, md = kf.toarray(), mf.toarray()
         if want is not None:
             lam, vec = sla.eigh(kd, md, subset_by_index=[0, min(want, n_free) - 1])
-        else:  # the modes below the cut-off, at least min_modes: the first min_modes, and
-            # only if the last of them is below the cut-off the modes below it (one solve
-            # where the cut-off holds fewer than min_modes, the two solves' results as before)
+        else:  # only the modes below the cut-off (then at least min_modes)
+            # The solve by value, and by index where it finds fewer than min_modes. Which of
+            # the two that is, Sylvester's inertia of K - cut M tells beforehand (an LDL^T
+            # factorisation, a fifth of a solve), so one eigen-solve is done, not both; where
+            # the count and the solver disagree at the cut-off (round-off) the second follows.
             cut = (2 * np.pi * cutoff_hz) ** 2
-            lam, vec = sla.eigh(kd, md, subset_by_index=[0, min(min_modes, n_free) - 1])
-            if lam[-1] <= cut and min_modes < n_free:
-                lam_c, vec_c = sla.eigh(kd, md, subset_by_value=(-np.inf, cut))
-                if lam_c.size >= min_modes:
-                    lam, vec = lam_c, vec_c
+            if _n_below(kd, md, cut) >= min_modes:
+                lam, vec = sla.eigh(kd, md, subset_by_value=(-np.inf, cut))
+                if lam.size < min_modes:
+                    lam, vec = sla.eigh(kd, md, subset_by_index=[0, min(min_modes, n_free) - 1])
+            else:
+                lam, vec = sla.eigh(kd, md, subset_by_index=[0, min(min_modes, n_free) - 1])
+                if lam[-1] <= cut:
+                    lam_c, vec_c = sla.eigh(kd, md, subset_by_value=(-np.inf, cut))
+                    if lam_c.size >= min_modes:
+                        lam, vec = lam_c, vec_c
     else:  # shift-invert Lanczos for large models
         n_ask = min(n_free - 2, max(want or 0, 4 * min_modes, 60))
         lam, vec = spla.eigsh(kf, k=n_ask, M=mf, sigma=0.0, which="LM")
@@ -242,6 +249,28 @@ def _build_modal_model(
         _free=free,
         _lu=lu,
     )
+
+
+def _n_below(k: np.ndarray, m: np.ndarray, sigma: float) -> int:
+    """Eigenvalues of ``k x = lam m x`` below ``sigma``: the negative eigenvalues of ``D`` in
+    ``k - sigma m = L D L^T`` (Sylvester's law of inertia; LAPACK dsytrf, 1x1 and 2x2
+    blocks)."""
+    from scipy.linalg import lapack
+
+    ld, ipiv, info = lapack.dsytrf(k - sigma * m, lower=1)
+    if info < 0:
+        raise ValueError(f"dsytrf: argument {-info} is illegal")
+    n, count, i = k.shape[0], 0, 0
+    while i < n:
+        if ipiv[i] > 0 or i == n - 1:  # a 1x1 block
+            count += ld[i, i] < 0.0
+            i += 1
+        else:  # a 2x2 block [[a, b], [b, c]]
+            a, b, c = ld[i, i], ld[i + 1, i], ld[i + 1, i + 1]
+            det = a * c - b * b
+            count += 1 if det < 0.0 else (2 if (det > 0.0 and a + c < 0.0) else 0)
+            i += 2
+    return int(count)
 
 
 def static_stress_influence(spec: GrillageSpec, details: tuple[Detail, ...]) -> np.ndarray:

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from numpy.testing import assert_allclose
+from numpy.testing import assert_allclose, assert_array_equal
 
 import physics
 from physics.structure.fe import dof_index
@@ -164,9 +164,10 @@ def test_assembly_equals_an_element_by_element_loop(kw):
     spec = physics.GirderBridge(**kw).spec
     k, m = assemble(spec)
     k_ref, m_ref = _assemble_by_element_loop(spec)
-    # the same terms; summed in the same order except where the dense loop adds a zero
-    assert_allclose(k.toarray(), k_ref, rtol=1e-15, atol=1e-15 * np.abs(k_ref).max())
-    assert_allclose(m.toarray(), m_ref, rtol=1e-15, atol=1e-15 * np.abs(m_ref).max())
+    # the same terms summed in the same order: the same bits (a dense loop adds its zeros
+    # to entries that are zero, and x + 0.0 is x)
+    assert_array_equal(k.toarray(), k_ref)
+    assert_array_equal(m.toarray(), m_ref)
 
 
 @pytest.mark.parametrize(
@@ -193,3 +194,23 @@ def test_modal_model_keeps_the_modes_below_the_cut_off_and_at_least_min_modes(
     # 15 Hz: fewer than min_modes below it (modes above it kept); 24 m: 10; 60 m: 30
     assert (below < b.min_modes) == fewer
     assert mm.n_modes == n_modes
+
+
+def test_inertia_count_of_modes_below_a_frequency_equals_a_full_solve():
+    """The modal build picks its one eigen-solve by Sylvester's inertia of K - sigma M."""
+    import scipy.linalg as sla
+
+    from physics.structure.fe import assemble
+    from physics.structure.modal import _n_below
+
+    b = physics.GirderBridge(n_elements=12)
+    k, m = assemble(b.spec)
+    free = b.modal._free
+    kd, md = k[free][:, free].toarray(), m[free][:, free].toarray()
+    lam = sla.eigh(kd, md, eigvals_only=True)
+    for sigma in (0.5 * lam[0], *(0.5 * (lam[i] + lam[i + 1]) for i in (0, 3, 9, 40)), 2 * lam[-1]):
+        assert _n_below(kd, md, sigma) == int(np.sum(lam < sigma))
+    # a zero diagonal makes dsytrf take 2x2 pivots: eigenvalues -2, -1, 1 and 3
+    kz = np.array([[0.0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0.5, 2.5], [0, 0, 2.5, 0.5]])
+    assert _n_below(kz, np.eye(4), 0.0) == 2
+    assert _n_below(kz, np.eye(4), 1.5) == 3

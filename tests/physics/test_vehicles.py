@@ -178,3 +178,15 @@ def test_quarter_car_branch_by_hand():
     assert_allclose(one.static_load, [mb * G], rtol=1e-12)
     with pytest.raises(physics.InputError, match="tyre_stiffness"):
         physics.SprungMass(mb, ks, axle_mass=ma)
+
+
+@pytest.mark.parametrize("track, match", [([0, 1, 0, 1, 0, 5], "wheel_track 5 must be"),
+                                          ([0, 1, 0, 1, 0, -1], "wheel_track -1 must be"),
+                                          ([0, 1], "shape \\(2,\\)")])  # fmt: skip
+def test_a_wheel_track_other_than_left_or_right_is_refused(track, match):
+    """The solver indexes the road grids by track without bounds checks: a track of 5 read
+    another crossing's road (or beyond the array)."""
+    import dataclasses
+
+    with pytest.raises(physics.InputError, match=match):
+        dataclasses.replace(physics.HS20Truck(), wheel_track=np.array(track))
