@@ -195,7 +195,7 @@ def _road(rflat, dflat, row, wts):
 # flat, row r's lanes at r * LANES ...: numba indexes with a signed integer through a
 # negative-index wrap (a compare and a select per index) and a 2-D array through its
 # run-time row length (a multiply); an unsigned index (``_u``) into a flat array with the
-# constant row length takes neither. Same arithmetic, same bits: 1.3x the step loop's speed.
+# constant row length takes neither. Same arithmetic, same bits: 1.18x the step loop's speed.
 
 _u = np.uint64
 _U1, _U2, _U3, _U4, _U5, _U6, _U7 = (np.uint64(i) for i in range(1, 8))
@@ -408,7 +408,7 @@ def _pattern(a, c, lanes, n_real, transpose):
 @njit(cache=True)
 def _lanes_alike(va):
     """(P * LANES,) flat rows -> their first lanes (P,) and whether every lane holds the same
-    bits (so -0.0 and +0.0 differ, and a NaN is never alike)."""
+    bits (-0.0 and +0.0 differ; the same bits broadcast give the same bits, NaNs included)."""
     p = va.size // LANES
     bits = va.view(np.int64)
     first = np.empty(p)
@@ -416,7 +416,7 @@ def _lanes_alike(va):
     for q in range(p):
         first[q] = va[q * LANES]
         for ln in range(1, LANES):
-            if bits[q * LANES + ln] != bits[q * LANES] or va[q * LANES] != va[q * LANES]:
+            if bits[q * LANES + ln] != bits[q * LANES]:
                 alike = False
     return first, alike
 
@@ -429,6 +429,15 @@ def _lane_rows(a, lanes):
     for ln in range(LANES):
         for k in range(a.shape[1]):
             out[k * LANES + ln] = a[lanes[ln], k]
+    return out
+
+
+@njit(cache=True)
+def _row_offsets(rows, base):
+    """Unsigned flat offsets ``(base + rows) * LANES`` of LANES-wide rows (see :func:`_ldo`)."""
+    out = np.empty(rows.size, np.uint64)
+    for q in range(rows.size):
+        out[q] = _u(base + rows[q]) * _UL
     return out
 
 
@@ -595,15 +604,9 @@ def _integrate_group(
     k_0 = _row_starts(k_r, nv)
     t_0 = _row_starts(t_r, nv)
     tm_0 = _row_starts(tm_r, nw)  # wheel i's entries of T
-    k_y = np.empty(k_m.size, np.uint64)
-    for q in range(k_m.size):
-        k_y[q] = _u(iv + k_m[q]) * _UL
-    t_w = np.empty(t_i.size, np.uint64)
-    for q in range(t_i.size):
-        t_w[q] = _u(t_i[q]) * _UL
-    tm_y = np.empty(tm_c.size, np.uint64)
-    for q in range(tm_c.size):
-        tm_y[q] = _u(iv + tm_c[q]) * _UL
+    k_y = _row_offsets(k_m, iv)
+    t_w = _row_offsets(t_i, 0)
+    tm_y = _row_offsets(tm_c, iv)
     vstep = _u(nv) * _UL
     # Where every lane holds the same vehicle (padding lanes copy the last real one), its
     # coefficients are applied as scalars broadcast to the lanes: fma(-s, x, z) is the

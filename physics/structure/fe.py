@@ -160,21 +160,15 @@ def assemble(spec: GrillageSpec) -> tuple[sp.csr_matrix, sp.csr_matrix]:
         with matrices ``k4`` (..., 4, 4), ``k2`` (..., 2, 2) (masses alike, None for none),
         in the order of the pairs: each pair's 16 entries, then its 4."""
         n = d4.shape[:-1]
+
+        def values(x4, x2):  # each pair's 16 entries of x4, then its 4 of x2, flat
+            x4 = np.broadcast_to(x4, n + (4, 4)).reshape(n + (16,))
+            return np.concatenate([x4, np.broadcast_to(x2, n + (2, 2)).reshape(n + (4,))], -1)
+
         rows.append(np.concatenate([d4[..., r4], d2[..., r2]], axis=-1).ravel())
         cols.append(np.concatenate([d4[..., c4], d2[..., c2]], axis=-1).ravel())
-        k = np.concatenate(
-            [np.broadcast_to(k4, n + (4, 4)).reshape(n + (16,)),
-             np.broadcast_to(k2, n + (2, 2)).reshape(n + (4,))], axis=-1,
-        )  # fmt: skip
-        kv.append(k.ravel())
-        if m4 is None:
-            mv.append(np.zeros(k.size))
-        else:
-            m = np.concatenate(
-                [np.broadcast_to(m4, n + (4, 4)).reshape(n + (16,)),
-                 np.broadcast_to(m2, n + (2, 2)).reshape(n + (4,))], axis=-1,
-            )  # fmt: skip
-            mv.append(m.ravel())
+        kv.append(values(k4, k2).ravel())
+        mv.append(np.zeros(kv[-1].size) if m4 is None else values(m4, m2).ravel())
 
     le = spec.element_length_m
     nn = spec.n_nodes

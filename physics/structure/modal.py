@@ -194,14 +194,21 @@ def _build_modal_model(
             # factorisation, a fifth of a solve), so one eigen-solve is done, not both; where
             # the count and the solver disagree at the cut-off (round-off) the second follows.
             cut = (2 * np.pi * cutoff_hz) ** 2
+
+            def by_value():
+                return sla.eigh(kd, md, subset_by_value=(-np.inf, cut))
+
+            def by_index():
+                return sla.eigh(kd, md, subset_by_index=[0, min(min_modes, n_free) - 1])
+
             if _n_below(kd, md, cut) >= min_modes:
-                lam, vec = sla.eigh(kd, md, subset_by_value=(-np.inf, cut))
+                lam, vec = by_value()
                 if lam.size < min_modes:
-                    lam, vec = sla.eigh(kd, md, subset_by_index=[0, min(min_modes, n_free) - 1])
+                    lam, vec = by_index()
             else:
-                lam, vec = sla.eigh(kd, md, subset_by_index=[0, min(min_modes, n_free) - 1])
+                lam, vec = by_index()
                 if lam[-1] <= cut:
-                    lam_c, vec_c = sla.eigh(kd, md, subset_by_value=(-np.inf, cut))
+                    lam_c, vec_c = by_value()
                     if lam_c.size >= min_modes:
                         lam, vec = lam_c, vec_c
     else:  # shift-invert Lanczos for large models
